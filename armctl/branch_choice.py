@@ -2,192 +2,160 @@
 
 The group solvers (`armctl.group_ik`) give, per sample, B candidate angle tuples wrapped to
 (-π, π]. Along a path the raw candidate labels swap where the branches meet (at gimbal lock);
-`choose_path` relabels them so each label is continuous, takes the label whose whole path
-stays within the limits and starts nearest the previous configuration, holds the first angle
-where the group is singular, and unwraps by 2π. Everything is vectorized over the samples.
+`relabel` makes each label continuous, `hold_first` holds the first angle where the group is
+singular, `unwrap` unwraps each label from the previous configuration, and `choose` takes
+the label whose path starts nearest the previous configuration and stays within the limits.
+All are compiled kernels on one path (candidates (N, B, k), N samples, k joints) [rad];
+`nearest` picks among a sample's candidates for the position IK searches.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
 
 import numpy as np
 
-from armctl.group_ik import wrap
-
-TWO_PI = 2.0 * np.pi
-
-# complete(angles (N, k), singular (N,) bool) -> angles with the dependent joints recomputed
-# where singular (the first angle being held); identity when nothing depends on it.
-Completion = Callable[[np.ndarray, np.ndarray], np.ndarray]
+from armctl.compiled import kernel
+from armctl.scalar_ops import TWO_PI, wrap
 
 
-BLOCK = 8192  # samples per block: the temporaries of one block stay in the CPU cache
+@kernel
+def _gap(a, b):
+    """Σ (1 - cos(a - b)) over joints, angles (k,): 0 when equal, half the squared gap when close."""
+    total = 0.0
+    for j in range(a.shape[0]):
+        total += 1.0 - math.cos(a[j] - b[j])
+    return total
 
 
-def _distance(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Σ (1 - cos(x - y)) over the last axis: 0 for equal angles, grows like half the squared gap."""
-    return np.sum(1.0 - np.cos(x - y), axis=-1)
+@kernel
+def relabel(candidates, singular):
+    """Candidates (N, 2, k) relabelled in place so each label changes least from sample to
+    sample; the singular (N,) samples keep theirs (both labels agree there) and are skipped."""
+    k = candidates.shape[2]
+    raw = np.empty((2, k))  # the last regular sample before relabelling
+    flip, seen = False, False
+    for n in range(candidates.shape[0]):
+        if singular[n]:
+            continue
+        now = candidates[n]
+        if seen and _gap(now[0], raw[1]) < _gap(now[0], raw[0]):
+            flip = not flip
+        raw[:] = now
+        seen = True
+        if flip:
+            for j in range(k):
+                now[0, j], now[1, j] = now[1, j], now[0, j]
 
 
-def continuous_labels(candidates: np.ndarray) -> np.ndarray:
-    """Candidates (N, 2, k) relabelled so each of the two labels changes least from sample to sample."""
-    if len(candidates) < 2:
-        return candidates
-    swap = np.empty(len(candidates) - 1, bool)
-    for i in range(1, len(candidates), BLOCK):  # sample i against i - 1, a block at a time
-        now = candidates[i:i + BLOCK, 0]
-        before = candidates[i - 1:i - 1 + len(now)]
-        swap[i - 1:i - 1 + len(now)] = _distance(now, before[:, 1]) < _distance(now, before[:, 0])
-    parity = np.concatenate([[False], np.cumsum(swap) % 2 == 1])
-    if not parity.any():  # no label ever swaps
-        return candidates
-    out = np.empty_like(candidates)
-    for i in range(0, len(candidates), BLOCK):
-        part = candidates[i:i + BLOCK]
-        out[i:i + BLOCK] = np.where(parity[i:i + BLOCK, None, None], part[:, ::-1], part)
-    return out
+@kernel
+def hold_first(candidates, singular, start):
+    """Candidates (N, B, k) with the first angle of the singular (N,) samples set, in place, to
+    the last regular sample's (wrapped), or `start` [rad] before any."""
+    for b in range(candidates.shape[1]):
+        last = start
+        for n in range(candidates.shape[0]):
+            if singular[n]:
+                candidates[n, b, 0] = last
+            else:
+                last = wrap(candidates[n, b, 0])
 
 
-def forward_fill(values: np.ndarray, keep: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """values (M, N, ...) with entries where `keep` (M, N) is False replaced by the row's last
-    kept one (`start` (M, ...) before any)."""
-    index = np.where(keep, np.arange(values.shape[1]), -1)
-    last = np.maximum.accumulate(index, axis=1)
-    extra = (1,) * (values.ndim - 2)
-    filled = np.take_along_axis(values, np.maximum(last, 0).reshape(last.shape + extra), axis=1)
-    return np.where((last >= 0).reshape(last.shape + extra), filled, start[:, None])
-
-
-def unwrap_from(angles: np.ndarray, previous: np.ndarray, lower: np.ndarray, upper: np.ndarray
-                ) -> np.ndarray:
-    """Angles (M, N, ..., k) unwrapped along the samples (axis 1), starting nearest `previous`
-    (M, ..., k).
-
-    Each path is then shifted by a multiple of 2π per joint if that brings its first sample
-    within [lower, upper] (k,) where the nearest copy is not.
-    """
-    if angles.shape[1] == 1:  # one sample: the copy nearest previous
-        path = previous[:, None] + wrap(angles - previous[:, None])
-    else:
-        path = _unwrap_blocks(angles, previous)
-    first = path[:, 0]
-    shift = into_limits(first, lower, upper) - first
-    return path + shift[:, None] if shift.any() else path
-
-
-def _limit_cost(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """(...) 0 within the limits, else 1e6 plus 1e4 per radian past them: of candidates that all
-    pass a limit, the one passing least wins (so searches can home in on the limits)."""
-    if not ((angles < lower) | (angles > upper)).any():  # the usual case: all within
-        return np.zeros(angles.shape[:-1])
-    excess = np.sum(np.maximum(lower - angles, 0.0) + np.maximum(angles - upper, 0.0), axis=-1)
-    return np.where(excess > 0, 1e6 + 1e4 * excess, 0.0)
-
-
-def _worst_limit_cost(paths: np.ndarray, lower: np.ndarray, upper: np.ndarray, among: np.ndarray | None = None
-                      ) -> np.ndarray:
-    """(M, B) the largest `_limit_cost` over the samples of paths (M, N, B, k); the samples of
-    a path are costed only when it leaves the limits somewhere (else 0) and, with `among`
-    (M, B) bool, is among those wanted (else 0)."""
-    if paths.shape[1] == 1:
-        return _limit_cost(paths[:, 0], lower, upper)
-    outside = (paths.min(axis=1) < lower).any(axis=-1) | (paths.max(axis=1) > upper).any(axis=-1)  # (M, B)
-    if among is not None:
-        outside &= among
-    worst = np.zeros(outside.shape)
-    rows, labels = np.nonzero(outside)
-    if rows.size:
-        worst[rows, labels] = _limit_cost(paths[rows, :, labels], lower, upper).max(axis=1)  # (P, N, k) paths
-    return worst
-
-
-def outside_limits(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """(...) True where any joint angle (..., k) lies outside [lower, upper] (k,)."""
-    return np.any((angles < lower) | (angles > upper), axis=-1)
-
-
-def into_limits(angles: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """angles (..., k) [rad] outside [lower, upper] moved by a multiple of 2π into the limits,
-    or where no copy fits, to the copy that passes them least (limits less than 2π apart)."""
-    outside = (angles < lower) | (angles > upper)
-    if not outside.any():  # the usual case: nothing to move
-        return angles
-    above = angles + TWO_PI * np.ceil((lower - angles) / TWO_PI)  # the smallest copy >= lower
+@kernel
+def into_limits(angle, lower, upper):
+    """The angle moved by a multiple of 2π into [lower, upper] if outside, or where no copy fits,
+    to the copy that passes them least (limits less than 2π apart)."""
+    if lower <= angle <= upper:
+        return angle
+    above = angle + TWO_PI * math.ceil((lower - angle) / TWO_PI)  # the smallest copy >= lower
     below = above - TWO_PI
-    nearest = np.where(above - upper <= lower - below, above, below)
-    return np.where(outside, nearest, angles)
+    return above if above - upper <= lower - below else below
 
 
-def pick_nearest(candidates: np.ndarray, previous: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                 reached: np.ndarray | None = None) -> np.ndarray:
-    """Per sample, of candidates (C, ..., k) (moved by 2π into the limits where that helps) the
-    one reached (C, ...) and within [lower, upper] nearest `previous` (..., k)."""
-    candidates = into_limits(candidates, lower, upper)
-    cost = _limit_cost(candidates, lower, upper) + np.sum((candidates - previous) ** 2, axis=-1)
-    if reached is not None:
-        cost = cost + 1e7 * ~reached
-    best = np.argmin(cost, axis=0)
-    return np.take_along_axis(candidates, best[None, ..., None], axis=0)[0]
+@kernel
+def unwrap(candidates, previous, lower, upper):
+    """Paths (N, B, k): each label's angles unwrapped along the samples from `previous` (k,),
+    then shifted by a multiple of 2π per joint where that brings the first sample within
+    [lower, upper] (k,) and the nearest copy is not."""
+    paths = np.empty_like(candidates)
+    for b in range(candidates.shape[1]):
+        for j in range(candidates.shape[2]):
+            last = previous[j]
+            for n in range(candidates.shape[0]):
+                raw = candidates[n, b, j]
+                last = raw + TWO_PI * round((last - raw) / TWO_PI)
+                paths[n, b, j] = last
+            shift = into_limits(paths[0, b, j], lower[j], upper[j]) - paths[0, b, j]
+            if shift != 0.0:
+                for n in range(candidates.shape[0]):
+                    paths[n, b, j] += shift
+    return paths
 
 
-def _unwrap_blocks(angles: np.ndarray, previous: np.ndarray) -> np.ndarray:
-    """np.unwrap along axis 1 from `previous`, a cache-sized block at a time."""
-    path = np.empty_like(angles)
-    last = previous
-    for i in range(0, angles.shape[1], BLOCK):  # a block at a time, carrying the last sample
-        block = np.concatenate([last[:, None], angles[:, i:i + BLOCK]], axis=1)
-        # np.unwrap adds 0 along a column without a step of π or more: only the others need it
-        np.add(block[:, 1:], 0.0, out=path[:, i:i + BLOCK])
-        steps = (np.abs(np.diff(block, axis=1)) >= np.pi).any(axis=1)  # (M, ...) columns
-        if steps.any():
-            where = np.nonzero(steps)
-            path[(where[0], slice(i, i + BLOCK)) + where[1:]] = np.unwrap(
-                block[(where[0], slice(None)) + where[1:]], axis=1)[:, 1:]
-        last = path[:, i + angles[:, i:i + BLOCK].shape[1] - 1]
-    return path
+@kernel
+def limit_cost(angles, lower, upper):
+    """0 for angles (k,) within the limits, else 1e6 plus 1e4 per radian past them: of candidates
+    that all pass a limit, the one passing least wins (so searches home in on the limits)."""
+    excess = 0.0
+    for j in range(angles.shape[0]):
+        excess += max(lower[j] - angles[j], 0.0) + max(angles[j] - upper[j], 0.0)
+    return 1e6 + 1e4 * excess if excess > 0.0 else 0.0
 
 
-def choose_path(candidates: np.ndarray, singular: np.ndarray, previous: np.ndarray,
-                lower: np.ndarray, upper: np.ndarray, complete: Completion) -> np.ndarray:
-    """Continuous joint paths (M, N, k) [rad] from candidates (M, N, B, k), B in {1, 2}.
+@kernel
+def outside_limits(angles, lower, upper):
+    """True where any joint angle (k,) lies outside [lower, upper] (k,)."""
+    for j in range(angles.shape[0]):
+        if angles[j] < lower[j] or angles[j] > upper[j]:
+            return True
+    return False
 
-    Each of the M rows is a path of N samples. singular (M, N): samples where the first
-    angle is free; it is held at its last value (`previous[:, 0]` before any) and `complete`
-    recomputes the rest. previous (M, k): the configuration before sample 0.
 
-    One sample (N = 1): of the B labels the one within [lower, upper] (k,) nearest
-    `previous` (else the one passing the limits least; the caller's limit check reports it).
-    A path (N > 1) takes the label nearest `previous` at sample 0, whatever its limits: the
-    other one would start with a jump away from where the arm is. Only where both start
-    equally near (at a singularity) does the path within the limits win.
-    """
-    labels = candidates.shape[2]
-    angles = candidates
-    if labels == 2 and candidates.shape[1] > 1:
-        angles = np.empty_like(candidates)
-        regular = ~singular
-        for row in range(len(candidates)):
-            if regular[row].all():
-                angles[row] = continuous_labels(candidates[row])
-            else:  # the singular samples keep theirs (both labels agree there)
-                angles[row] = candidates[row]
-                angles[row, regular[row]] = continuous_labels(candidates[row, regular[row]])
-    if singular.any():
-        held = forward_fill(wrap(angles[..., 0]), ~singular, np.repeat(previous[:, :1], labels, axis=1))
-        angles = angles.copy()
-        angles[..., 0] = np.where(singular[..., None], held, angles[..., 0])
-        angles = complete(angles, singular)
-    start = np.repeat(previous[:, None], labels, axis=1)  # (M, B, k)
-    paths = unwrap_from(angles, start, lower, upper)  # (M, N, B, k)
-    if labels == 1:  # nothing to choose
-        return paths[:, :, 0]
-    jump = np.sum((paths[:, 0] - start) ** 2, axis=-1)  # (M, B)
-    if paths.shape[1] > 1:  # a path: never a label that jumps away from `previous`
-        nearest = jump <= np.min(jump, axis=1, keepdims=True) + 1e-9
-        limits = np.where(nearest, _worst_limit_cost(paths, lower, upper, nearest), np.inf)
-    else:
-        limits = _worst_limit_cost(paths, lower, upper)  # (M, B)
-    cost = limits + jump
-    best = np.argmin(cost, axis=1)  # (M,)
-    return paths[np.arange(len(paths)), :, best]
+@kernel
+def _squared_distance(a, b):
+    total = 0.0
+    for j in range(a.shape[0]):
+        total += (a[j] - b[j]) ** 2
+    return total
+
+
+@kernel
+def choose(paths, previous, lower, upper):
+    """The label of paths (N, B, k) to take: one sample (N = 1): the one within [lower, upper]
+    nearest `previous` (else the one passing the limits least; the caller's limit check reports
+    it). A path (N > 1): the label nearest `previous` at sample 0, whatever its limits (the other
+    would start with a jump away from where the arm is); only among labels starting equally near
+    (at a singularity) does the path within the limits win."""
+    labels = paths.shape[1]
+    if labels == 1:
+        return 0
+    jumps = np.empty(labels)
+    for b in range(labels):
+        jumps[b] = _squared_distance(paths[0, b], previous)
+    nearest = jumps.min()
+    best, best_cost = 0, np.inf
+    for b in range(labels):
+        if paths.shape[0] > 1 and jumps[b] > nearest + 1e-9:
+            continue
+        worst = 0.0
+        for n in range(paths.shape[0]):
+            worst = max(worst, limit_cost(paths[n, b], lower, upper))
+        if worst + jumps[b] < best_cost:
+            best, best_cost = b, worst + jumps[b]
+    return best
+
+
+@kernel
+def nearest(candidates, previous, lower, upper, reached):
+    """Index of the candidate (C, k) reached (C,) and within [lower, upper] nearest `previous` (k,),
+    after moving each into the limits by 2π where that helps (in place)."""
+    best, best_cost = 0, np.inf
+    for c in range(candidates.shape[0]):
+        for j in range(candidates.shape[1]):
+            candidates[c, j] = into_limits(candidates[c, j], lower[j], upper[j])
+        cost = limit_cost(candidates[c], lower, upper) + _squared_distance(candidates[c], previous)
+        if not reached[c]:
+            cost += 1e7
+        if cost < best_cost:
+            best, best_cost = c, cost
+    return best

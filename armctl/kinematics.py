@@ -11,7 +11,9 @@ Which groups are solved how (see `armctl.group_ik`): 3 joints (S3) reach every o
 (Davenport angles, a1 ⊥ a2 and a2 ⊥ a3); 2 joints (S2) point their link (`Group.pointing`)
 and report the roll they cannot make as a residual (or take just a direction); 1 joint (S1)
 takes the twist about its axis and reports the swing. Branches and 2π unwrapping along a
-path: `armctl.branch_choice`. Position IK: `ik_position` (`armctl.position_ik`).
+path: `armctl.branch_choice`. FK: `armctl.chain`. Position IK: `ik_position`
+(`armctl.position_ik`). The numeric work runs in compiled kernels (`armctl.compiled`); this
+module checks inputs and shapes.
 """
 
 from __future__ import annotations
@@ -26,12 +28,10 @@ from typing import NamedTuple
 import numpy as np
 
 from armctl import rotation
-from armctl.branch_choice import choose_path
+from armctl.chain import chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec, find_arm, load_arm
 from armctl.errors import InputError, JointLimitError, PlanningError, ShapeError
-from armctl.group_ik import (chain_rotation, chain_rotations, check_davenport_axes, check_pointing, cross3,
-                             davenport_branches, default_pointing, pair_alignment, pointing_branches, rotated_vectors,
-                             third_angle, twist)
+from armctl.group_ik import check_davenport_axes, check_pointing, default_pointing, solve_group
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +144,6 @@ class Arm:
         self.axes = np.array([j.axis for j in spec.joints])  # (n, 3)
         self.origins = np.array([j.origin for j in spec.joints])  # (n, 3) [m] in the parent link frame
         self.tool = np.array(spec.tool, dtype=float)  # (3,) [m] in the last link frame
-        self._offsets = np.concatenate([self.origins[1:], self.tool[None]])  # (n, 3) link i -> joint i + 1 / tool
         self.lower, self.upper = spec.limits[:, 0].copy(), spec.limits[:, 1].copy()
         self.max_velocity = spec.max_velocities
         self.max_acceleration = spec.max_accelerations
@@ -178,13 +177,7 @@ class Arm:
     def fk(self, angles) -> Pose:
         """World pose of every link and of the tool for joint angles (..., n) [rad]."""
         angles = self._angles(angles)
-        links = chain_rotations(self.axes, angles)  # (..., n, 4)
-        # joint i + 1 and the tool sit at fixed offsets in link i's frame: rotate them all at once
-        steps = rotated_vectors(links, self._offsets)  # (..., n, 3)
-        positions = np.empty(angles.shape[:-1] + (self.n + 1, 3))  # joint 1, joints 2.., the tool
-        positions[..., 0, :] = self.origins[0]
-        np.cumsum(steps, axis=-2, out=positions[..., 1:, :])
-        positions[..., 1:, :] += self.origins[0]
+        links, positions = poses(self.axes, self.origins, self.tool, angles)
         return Pose(positions[..., :-1, :], links, positions[..., -1, :], links[..., -1, :].copy())
 
     def link_orientation(self, angles: np.ndarray, index: int) -> np.ndarray:
@@ -290,48 +283,12 @@ class Arm:
     def _solve_group(self, group: Group, q: np.ndarray, previous: np.ndarray, tolerance: float,
                      pointing_only: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint angles (M, N, k), residual (M, N) [rad] and singular flags (M, N) of one group
-        for local q (M, N, 4)."""
-        lower, upper = self.lower[group.slice], self.upper[group.slice]
-        path = q.shape[1] > 1  # a path of samples: the branch is kept along it, as for every group
+        for local q (M, N, 4), each of the M paths continuing from previous (M, k)."""
         if self._problems[group.name]:
             raise PlanningError(self._problems[group.name])
-
-        def branches(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            """Candidates, residual [rad] (exact where not held) and distance from a singularity."""
-            if group.kind == "S1":
-                theta, swing = twist(q, group.axes[0])
-                return theta[..., None, None], swing, np.full(q.shape[:-1], np.inf)
-            if group.kind == "S2" and (pointing_only or path):  # both branches point: continuity chooses
-                candidates, lock = pointing_branches(q, group.axes, group.pointing)
-                return candidates, np.zeros(q.shape[:-1]), lock
-            if group.kind == "S2":  # one sample: the branch nearest the asked orientation
-                candidates, lock = pointing_branches(q, group.axes, group.pointing)
-                return (*_nearest(q, group.axes, candidates), lock)
-            candidates, lock = davenport_branches(q, group.axes)
-            return candidates, np.zeros(q.shape[:-1]), lock  # every orientation is reached
-
-        candidates, gap, lock = blockwise(branches, q)
-        locked = lock < tolerance
-
-        def complete(angles: np.ndarray, held: np.ndarray) -> np.ndarray:
-            """angles (M, N, B, k) with the first angle held where `held` (M, N)."""
-            fixed, sub = angles[held], q[held][:, None]  # (h, B, k), (h, 1, 4)
-            if group.kind == "S3":  # the first angle held: the third takes the rest
-                fixed[..., 2] = third_angle(sub, group.axes, fixed[..., :2])
-            elif group.kind == "S2" and not pointing_only:  # along axis 1 it only rolls: from q
-                fixed[..., 0] = twist(rotation.qmul(sub, rotation.conj(
-                    rotation.from_axis_angle(group.axes[1], fixed[..., 1]))), group.axes[0])[0]
-            angles[held] = fixed
-            return angles
-
-        solved = choose_path(candidates, locked, previous, lower, upper, complete)
-        if pointing_only:  # exact for perpendicular axes; measured, for any axes
-            gap, = blockwise(lambda q, a: (_pointing_gap(group, q, a),), q, solved)
-        elif group.kind == "S2" and path:  # the roll the chosen branch cannot make
-            gap, = blockwise(lambda q, a: (rotation.angle_between(q, chain_rotation(group.axes, a)),), q, solved)
-        elif locked.any():  # the held samples reach what they reach: measure it
-            gap[locked] = rotation.angle_between(q[locked], chain_rotation(group.axes, solved[locked]))
-        return solved, gap, locked
+        link = group.pointing if group.pointing is not None else self.axes[0]
+        return solve_group(group.axes, link, np.ascontiguousarray(q), np.ascontiguousarray(previous),
+                           self.lower[group.slice], self.upper[group.slice], tolerance, pointing_only)
 
     def check_limits(self, angles) -> None:
         """JointLimitError for the first joint angle (..., n) [rad] outside its limits."""
@@ -360,38 +317,6 @@ class Arm:
 
         return ik_position(self, tool_position, previous, swivel=swivel, elbow=elbow, target=target,
                            tool_pitch=tool_pitch)
-
-
-BLOCK = 8192  # samples per block: the temporaries of one block stay in the CPU cache
-
-
-def blockwise(function, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
-    """function(*blocks) -> tuple of arrays, run over blocks of BLOCK samples and joined.
-
-    arrays: (M, N, ...) with common (M, N); the outputs come back as (M, N, ...).
-    """
-    lead = arrays[0].shape[:2]
-    flat = [a.reshape((-1,) + a.shape[2:]) for a in arrays]
-    size = flat[0].shape[0]
-    if size <= BLOCK:  # one block: nothing to join
-        return tuple(out.reshape(lead + out.shape[1:]) for out in function(*flat))
-    parts = [function(*(a[i:i + BLOCK] for a in flat)) for i in range(0, size, BLOCK)]
-    return tuple(np.concatenate(pieces).reshape(lead + pieces[0].shape[1:]) for pieces in zip(*parts))
-
-
-def _pointing_gap(group: Group, q: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Angle (...) [rad] between where q and where the group's angles turn its pointing direction."""
-    asked = rotation.rotate(q, group.pointing)
-    reached = rotation.rotate(chain_rotation(group.axes, angles), group.pointing)
-    return np.arctan2(np.linalg.norm(cross3(asked, reached), axis=-1), np.sum(asked * reached, axis=-1))
-
-
-def _nearest(q: np.ndarray, axes: np.ndarray, candidates: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Of a 2-joint group's candidates (..., B, 2) the one (..., 1, 2) whose rotation is nearest
-    q (..., 4) (the first of equals), and that angle (...) [rad]."""
-    best = np.argmax(pair_alignment(q, axes, candidates), axis=-1)[..., None, None]  # the smallest angle
-    nearest = np.take_along_axis(candidates, best, axis=-2)
-    return nearest, rotation.angle_between(q, chain_rotation(axes, nearest[..., 0, :]))
 
 
 def _check_frame(frame: str) -> None:

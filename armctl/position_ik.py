@@ -21,16 +21,20 @@ axes broadcast with `previous`'s; each sample is solved from its `previous` on i
 from __future__ import annotations
 
 import functools
+import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from armctl import rotation
-from armctl.branch_choice import pick_nearest
+from armctl.branch_choice import nearest
+from armctl.chain import joint_position
+from armctl.compiled import kernel
 from armctl.errors import InputError, PlanningError, ShapeError, UnreachableError
-from armctl.group_ik import across, angle_about, cross3, dot, rotate_about, unit, wrap
-from armctl.reach import (GEOMETRY_TOLERANCE, ZOOM_ROUNDS, elbow_angles, miss, raise_unreachable, search,
-                          spread, within)
+from armctl.group_ik import solve_group
+from armctl.reach import (GEOMETRY_TOLERANCE, ZOOM_ROUNDS, elbow_angles, evenly_spaced, miss, raise_unreachable,
+                          searcher, within)
+from armctl.scalar_ops import (across, add, angle_about, combine, cross, dot, from_frames, length, rotate_about,
+                               row3, scale, sub, unit, vec3, wrap)
 
 if TYPE_CHECKING:
     from armctl.kinematics import Arm
@@ -38,10 +42,10 @@ if TYPE_CHECKING:
 ELBOWS = ("up", "down")
 TARGETS = ("tool", "wrist")
 POSITION_GIMBAL_TOLERANCE = 1e-9  # [rad] hold the yaw only this close to lock, so the point is exact
-UP = np.array([0.0, 0.0, 1.0])  # world up: the elbow side that ψ = 0 and elbow="up" mean
 SWIVEL_SEARCH = 36  # swivel angles tried when the default one passes a limit
 PITCH_SEARCH = 72  # tool pitches tried when the default one cannot reach or passes a limit
 WRIST_SEARCH = 24  # first-wrist-joint angles tried when the held wrist cannot reach (tool target)
+FREE, UP_ONLY, DOWN_ONLY = 0, 1, 2  # elbow choice in the kernels: searched, "up", "down"
 
 
 class Layout(NamedTuple):
@@ -75,9 +79,9 @@ def position_layout(arm: Arm) -> Layout:
         return Layout("spherical", centre, elbow, zero)
     if kinds == ["S2", "S1", "S1"] and arm.n == 4:
         yaw, pitch = arm.axes[0], arm.axes[1]
-        parallel = all(np.linalg.norm(cross3(pitch, arm.axes[i])) < GEOMETRY_TOLERANCE for i in (2, 3))
+        parallel = all(np.linalg.norm(np.cross(pitch, arm.axes[i])) < GEOMETRY_TOLERANCE for i in (2, 3))
         planar = all(abs(v @ pitch) < GEOMETRY_TOLERANCE for v in (*arm.origins[2:], arm.tool))
-        on_axis = np.linalg.norm(cross3(arm.origins[1], yaw)) < GEOMETRY_TOLERANCE
+        on_axis = np.linalg.norm(np.cross(arm.origins[1], yaw)) < GEOMETRY_TOLERANCE
         if abs(yaw @ pitch) < GEOMETRY_TOLERANCE and parallel and planar and on_axis:
             return Layout("planar", zero[1], 2, zero)
     raise PlanningError(
@@ -86,132 +90,255 @@ def position_layout(arm: Arm) -> Layout:
         f"{', '.join(f'{g.name} ({g.kind})' for g in groups)}")
 
 
-class _Reach(NamedTuple):
-    line: np.ndarray  # (..., 3) unit, shoulder centre -> target
-    upper: np.ndarray  # (3,) shoulder centre -> elbow joint, shoulder link frame
-    forearm: np.ndarray  # (..., 3) elbow joint -> target point, elbow link frame
-    bends: np.ndarray  # (..., 2) the two elbow angles [rad]
-    distance: np.ndarray  # (...) [m] shoulder centre -> target
-    bounds: np.ndarray  # (..., 2) [m] the nearest and farthest distance the elbow reaches
+# -- spherical shoulder + elbow ---------------------------------------------------------------
+
+@kernel
+def _reference_up(line):
+    """Unit world up made perpendicular to the unit line (world x where the line is vertical)."""
+    up = across((0.0, 0.0, 1.0), line)
+    if length(up) < GEOMETRY_TOLERANCE:
+        up = across((1.0, 0.0, 0.0), line)
+    return unit(up)
 
 
-def _spherical_reach(arm: Arm, layout: Layout, points, previous, target) -> _Reach:
-    e = layout.elbow
-    upper = layout.zero[e] - layout.centre
-    if target == "wrist":
-        forearm = np.broadcast_to(arm.origins[e + 1], points.shape)
-    elif e + 1 == arm.n:
-        forearm = np.broadcast_to(arm.tool, points.shape)
-    else:  # the tool with the wrist at its previous angles, in the elbow link frame
-        rest = previous.copy()
-        rest[..., :e + 1] = 0.0
-        forearm = arm.fk(rest).tool_position - layout.zero[e]
-    toward = points - layout.centre
-    distance = np.linalg.norm(toward, axis=-1)
-    solution = elbow_angles(upper, forearm, arm.axes[e], distance)
-    return _Reach(toward / distance[..., None], upper, forearm, solution.angles, distance, solution.reach)
-
-
-def _reference_up(line: np.ndarray) -> np.ndarray:
-    """(..., 3) unit: world up made perpendicular to the line (world x where the line is vertical)."""
-    up = across(np.broadcast_to(UP, line.shape), line)
-    vertical = np.linalg.norm(up, axis=-1) < GEOMETRY_TOLERANCE
-    return unit(np.where(vertical[..., None], across(np.broadcast_to([1.0, 0, 0], line.shape), line), up))
-
-
-def _default_swivel(arm, layout, line, previous, given, swivel, elbow) -> np.ndarray:
-    """ψ (...) [rad]: `swivel`, else the previous elbow's, else 0; +π for elbow "down"."""
-    turn = np.pi if elbow == "down" else 0.0
-    if swivel is not None:
-        return np.broadcast_to(np.asarray(swivel, dtype=float) + turn, line.shape[:-1])
-    if not given:
-        return np.full(line.shape[:-1], turn)
-    up = _reference_up(line)
-    last = across(arm.fk(previous).link_positions[..., layout.elbow, :] - layout.centre, line)
-    usable = np.linalg.norm(last, axis=-1) > GEOMETRY_TOLERANCE
-    psi = np.arctan2(dot(cross3(line, up), last), dot(up, last))
-    return np.where(usable, psi, turn)
-
-
-def _frame(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) right-handed orthonormal columns: first, second made perpendicular, their cross."""
+@kernel
+def _frame(first, second):
+    """Right-handed orthonormal columns: unit `first`, `second` made perpendicular, their cross."""
     second = unit(across(second, first))
-    return np.stack([first, second, cross3(first, second)], -1)
+    return first, second, cross(first, second)
 
 
-def _spherical(arm: Arm, layout: Layout, reach: _Reach, previous, psi) -> np.ndarray:
-    """Joint angles (..., n) for swivel ψ (...): both elbow branches, the better one."""
-    e = layout.elbow
-    axis = arm.axes[e]
-    up = _reference_up(reach.line)
-    side = np.cos(psi)[..., None] * up + np.sin(psi)[..., None] * cross3(reach.line, up)
-    world = _frame(reach.line, side)
-    theta = previous[..., e, None] + wrap(reach.bends - previous[..., e, None])  # (..., 2)
-    forearm = reach.forearm[..., None, :]
-    link = reach.upper + rotate_about(axis, theta, forearm)  # (..., 2, 3)
-    link_line = unit(link)
-    link_side = across(np.broadcast_to(reach.upper, link.shape), link_line)
-    straight = np.linalg.norm(link_side, axis=-1) < GEOMETRY_TOLERANCE
-    link_side = np.where(straight[..., None], cross3(link, axis), link_side)
-    orientation = rotation.from_matrix(world[..., None, :, :] @ np.swapaxes(_frame(link_line, link_side), -1, -2))
-    start = np.repeat(previous[..., None, :], 2, axis=-2)
-    start[..., e] = theta
-    shoulder = next(iter(arm.groups))
-    solved = arm.ik({shoulder: orientation}, start, sequence=False, check_limits=False,
-                    gimbal_tolerance=POSITION_GIMBAL_TOLERANCE).angles  # (..., 2, n)
-    return pick_nearest(np.moveaxis(solved, -2, 0), previous, arm.lower, arm.upper)
+@kernel
+def _spherical_reach(axes, origins, tool, centre, zero, e, point, previous, wrist_target):
+    """Unit line shoulder centre -> point, the upper arm (centre -> elbow joint) and forearm
+    (elbow joint -> point, elbow link frame, the wrist at `previous`), the two elbow angles,
+    the distance and the (nearest, farthest) reach [m]."""
+    n = axes.shape[0]
+    upper_arm = sub(row3(zero, e), vec3(centre))
+    if wrist_target:
+        forearm = row3(origins, e + 1)
+    elif e + 1 == n:
+        forearm = vec3(tool)
+    else:  # the tool with the wrist at its previous angles
+        rest = previous.copy()
+        rest[:e + 1] = 0.0
+        forearm = sub(joint_position(axes, origins, tool, rest, n), row3(zero, e))
+    toward = sub(vec3(point), vec3(centre))
+    distance = length(toward)
+    bends, bounds = elbow_angles(upper_arm, forearm, row3(axes, e), distance)
+    return scale(1.0 / distance, toward), upper_arm, forearm, bends, distance, bounds
+
+
+@kernel
+def _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow):
+    """ψ [rad]: `swivel` (NaN: none), else the previous elbow's, else 0; +π for elbow "down"."""
+    turn = math.pi if elbow == DOWN_ONLY else 0.0
+    if not math.isnan(swivel):
+        return swivel + turn
+    if not given:
+        return turn
+    up = _reference_up(line)
+    last = across(sub(joint_position(axes, origins, tool, previous, e), vec3(centre)), line)
+    if length(last) <= GEOMETRY_TOLERANCE:
+        return turn
+    return math.atan2(dot(cross(line, up), last), dot(up, last))
+
+
+@kernel
+def _spherical_solve(context, psi):
+    """Joint angles (n,) for swivel ψ [rad]: of both elbow branches the better one; and the
+    context's reached flag and miss [m] (the swivel does not change the reach)."""
+    axes, origins, tool, lower, upper, e, upper_arm, forearm, line, bends, previous, reached, short = context
+    n = axes.shape[0]
+    axis = row3(axes, e)
+    up = _reference_up(line)
+    world = _frame(line, combine(math.cos(psi), up, math.sin(psi), cross(line, up)))
+    starts, q = np.empty((2, n)), np.empty((2, 1, 4))
+    for b in range(2):
+        theta = previous[e] + wrap(bends[b] - previous[e])
+        link = add(upper_arm, rotate_about(axis, theta, forearm))
+        link_line = unit(link)
+        link_side = across(upper_arm, link_line)
+        if length(link_side) < GEOMETRY_TOLERANCE:
+            link_side = cross(link, axis)
+        q[b, 0, 0], q[b, 0, 1], q[b, 0, 2], q[b, 0, 3] = from_frames(world, _frame(link_line, link_side))
+        starts[b] = previous
+        starts[b, e] = theta
+    shoulder = solve_group(axes[:3], axes[0], q, starts[:, :3].copy(), lower[:3], upper[:3],
+                           POSITION_GIMBAL_TOLERANCE, False)[0]
+    starts[:, :3] = shoulder[:, 0]
+    both = np.empty(2, np.bool_)
+    both[:] = True
+    return starts[nearest(starts, previous, lower, upper, both)].copy(), reached, short
+
+
+_search_swivel = searcher(_spherical_solve)
+
+
+@kernel
+def _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel,
+                       elbow, wrist_target, zoom_rounds):
+    """Angles (n,), reached, distance and reach [m] with the wrist at `previous`; the swivel
+    (and elbow side) searched where not given and the default fails."""
+    line, upper_arm, forearm, bends, distance, bounds = _spherical_reach(axes, origins, tool, centre, zero, e,
+                                                                         point, previous, wrist_target)
+    reached = within(bounds, distance)
+    psi = _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow)
+    context = (axes, origins, tool, lower, upper, e, upper_arm, forearm, line, bends, previous, reached,
+               miss(bounds, distance))
+    angles = _spherical_solve(context, psi)[0]
+    if not math.isnan(swivel) and elbow != FREE:
+        return angles, reached, distance, bounds
+    if math.isnan(swivel):
+        values = evenly_spaced(psi, 2.0 * math.pi, SWIVEL_SEARCH)
+    else:  # the swivel given, the elbow side free
+        values = np.array([psi + math.pi])
+    angles = _search_swivel(context, angles, reached, previous, lower, upper, values, zoom_rounds)[0]
+    return angles, reached, distance, bounds
+
+
+@kernel
+def _wrist_solve(context, value):
+    """`_spherical_attempt` (coarse) with the first wrist joint at `value` [rad]."""
+    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
+    start = previous.copy()
+    start[e + 1] = value
+    angles, hit, distance, bounds = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point,
+                                                       start, given, swivel, elbow, False, 0)
+    return angles, hit, miss(bounds, distance)
+
+
+_search_wrist = searcher(_wrist_solve)
+
+
+@kernel
+def _spherical_all(axes, origins, tool, lower, upper, centre, zero, e, points, previous, given, swivels, elbow,
+                   wrist_target):
+    """Per sample: angles (S, n), reached (S,), distance (S,) and reach (S, 2) [m] to report."""
+    count, n = previous.shape
+    wrist = e + 1
+    angles, reached, distance, bounds = np.empty((count, n)), np.empty(count, np.bool_), np.empty(count), \
+        np.empty((count, 2))
+    for s in range(count):
+        solved, hit, far, reach = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, points[s],
+                                                     previous[s], given, swivels[s], elbow, wrist_target, ZOOM_ROUNDS)
+        if not wrist_target and wrist < n:  # the wrist may bend where the held one fails
+            context = (axes, origins, tool, lower, upper, centre, zero, e, points[s], previous[s], given, swivels[s],
+                       elbow)
+            grid = np.linspace(lower[wrist], upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
+            solved, hit = _search_wrist(context, solved, hit, previous[s], lower, upper, grid, ZOOM_ROUNDS)
+            if not hit:  # report the nearest miss over the wrist grid and straight
+                best = np.inf
+                straight = 1 if lower[wrist] < 0.0 < upper[wrist] else 0
+                for i in range(WRIST_SEARCH + straight):
+                    start = previous[s].copy()
+                    start[wrist] = grid[i] if i < WRIST_SEARCH else 0.0
+                    tried = _spherical_reach(axes, origins, tool, centre, zero, e, points[s], start, False)
+                    if miss(tried[5], tried[4]) < best:
+                        best, far, reach = miss(tried[5], tried[4]), tried[4], tried[5]
+        angles[s], reached[s], distance[s] = solved, hit, far
+        bounds[s, 0], bounds[s, 1] = reach
+    return angles, reached, distance, bounds
 
 
 # -- waist yaw + planar pitch chain ----------------------------------------------------------
 
-def _planar(arm: Arm, layout: Layout, points, previous, up, tool_pitch, target):
-    """Joint angles (..., n), reached (...), miss (...) [m], and the facing solution's distance (...) and reach
-    (..., 2) [m], for elbow side `up` (...) bool and tool pitch (...) [rad]."""
-    yaw_axis, pitch_axis = arm.axes[0], arm.axes[1]
-    offset = points - layout.zero[0]
-    level = across(offset, np.broadcast_to(yaw_axis, offset.shape))
-    on_axis = np.linalg.norm(level, axis=-1) < GEOMETRY_TOLERANCE
-    yaw = np.where(on_axis, previous[..., 0], angle_about(yaw_axis, cross3(pitch_axis, yaw_axis), level))
-    candidates, reached, misses, facing = [], [], [], None
-    for turn in (0.0, np.pi):  # facing the target, or reaching back over the top
-        heading = previous[..., 0] + wrap(yaw + turn - previous[..., 0])
-        local = rotate_about(yaw_axis, -heading, offset)
-        if target == "tool":
-            local = local - rotate_about(pitch_axis, tool_pitch, arm.tool)
-        toward = local - arm.origins[1]  # pitch joint -> wrist joint, yaw link frame
-        distance = np.linalg.norm(toward, axis=-1)
-        solution = elbow_angles(arm.origins[2], np.broadcast_to(arm.origins[3], toward.shape), pitch_axis,
-                                distance)
-        facing = facing or (distance, solution.reach)
-        reached.append(within(solution.reach, distance))
-        misses.append(miss(solution.reach, distance))
-        lifts, ups = [], []
-        for branch in range(2):
-            link = arm.origins[2] + rotate_about(pitch_axis, solution.angles[..., branch], arm.origins[3])
-            lift = angle_about(pitch_axis, link, toward)
-            elbow_at = rotate_about(pitch_axis, lift, arm.origins[2])
-            lifts.append(lift)
-            ups.append(_is_up(elbow_at, toward, yaw_axis, pitch_axis))
-        first = ups[0] == up
-        lift = previous[..., 1] + wrap(np.where(first, lifts[0], lifts[1]) - previous[..., 1])
-        bend = np.where(first, solution.angles[..., 0], solution.angles[..., 1])
-        bend = previous[..., 2] + wrap(bend - previous[..., 2])
-        if target == "tool":
-            hand = previous[..., 3] + wrap(tool_pitch - lift - bend - previous[..., 3])
-        else:
-            hand = previous[..., 3]
-        candidates.append(np.stack(np.broadcast_arrays(heading, lift, bend, hand), -1))
-    reached = np.stack(reached)
-    best = pick_nearest(np.stack(candidates), previous, arm.lower, arm.upper, reached)
-    return best, np.any(reached, axis=0), np.minimum(*misses), *facing
-
-
+@kernel
 def _is_up(elbow_at, line, up, normal):
     """True where the elbow point lies on the `up` side of the line (the `normal` rule if vertical)."""
     line = unit(line)
     height = dot(across(elbow_at, line), up)
-    vertical = np.abs(height) < GEOMETRY_TOLERANCE
-    return np.where(vertical, dot(cross3(line, elbow_at), normal) < 0, height > 0)
+    if abs(height) < GEOMETRY_TOLERANCE:
+        return dot(cross(line, elbow_at), normal) < 0.0
+    return height > 0.0
+
+
+@kernel
+def _lift(origins, yaw_axis, pitch_axis, bend, toward):
+    """Shoulder pitch [rad] that aims the two links (elbow at `bend`) along `toward`, and whether
+    the elbow is then on the up side."""
+    link = add(row3(origins, 2), rotate_about(pitch_axis, bend, row3(origins, 3)))
+    lift = angle_about(pitch_axis, link, toward)
+    return lift, _is_up(rotate_about(pitch_axis, lift, row3(origins, 2)), toward, yaw_axis, pitch_axis)
+
+
+@kernel
+def _planar_side(context, up, tool_pitch):
+    """Angles (4,), reached, miss [m], and the facing solution's distance and reach [m], for the
+    elbow side `up` and the tool pitch [rad]."""
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
+    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
+    offset = sub(vec3(point), row3(zero, 0))
+    level = across(offset, yaw_axis)
+    if length(level) < GEOMETRY_TOLERANCE:
+        yaw = previous[0]
+    else:
+        yaw = angle_about(yaw_axis, cross(pitch_axis, yaw_axis), level)
+    candidates, reached = np.empty((2, 4)), np.empty(2, np.bool_)
+    shortest, facing, facing_bounds = np.inf, 0.0, (0.0, 0.0)
+    for i in range(2):  # facing the target, or reaching back over the top
+        heading = previous[0] + wrap(yaw + i * math.pi - previous[0])
+        local = rotate_about(yaw_axis, -heading, offset)
+        if not wrist_target:
+            local = sub(local, rotate_about(pitch_axis, tool_pitch, vec3(tool)))
+        toward = sub(local, row3(origins, 1))  # pitch joint -> wrist joint, yaw link frame
+        distance = length(toward)
+        bends, bounds = elbow_angles(row3(origins, 2), row3(origins, 3), pitch_axis, distance)
+        if i == 0:
+            facing, facing_bounds = distance, bounds
+        reached[i] = within(bounds, distance)
+        shortest = min(shortest, miss(bounds, distance))
+        lift0, up0 = _lift(origins, yaw_axis, pitch_axis, bends[0], toward)
+        lift1, _ = _lift(origins, yaw_axis, pitch_axis, bends[1], toward)
+        first = up0 == up
+        lift = previous[1] + wrap((lift0 if first else lift1) - previous[1])
+        bend = previous[2] + wrap((bends[0] if first else bends[1]) - previous[2])
+        candidates[i, 0], candidates[i, 1], candidates[i, 2] = heading, lift, bend
+        candidates[i, 3] = previous[3] if wrist_target else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
+    best = nearest(candidates, previous, lower, upper, reached)
+    return candidates[best].copy(), reached[0] or reached[1], shortest, facing, facing_bounds
+
+
+@kernel
+def _planar_solve(context, tool_pitch):
+    """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the context's elbow sides the
+    better one."""
+    previous, lower, upper, sides = context[7], context[3], context[4], context[9]
+    if sides != FREE:
+        return _planar_side(context, sides == UP_ONLY, tool_pitch)[:3]
+    above, hit_above, short_above, _, _ = _planar_side(context, True, tool_pitch)
+    below, hit_below, short_below, _, _ = _planar_side(context, False, tool_pitch)
+    tries, hits = np.empty((2, 4)), np.empty(2, np.bool_)
+    tries[0], tries[1], hits[0], hits[1] = above, below, hit_above, hit_below
+    best = nearest(tries, previous, lower, upper, hits)
+    return tries[best].copy(), hit_above or hit_below, min(short_above, short_below)
+
+
+_search_pitch = searcher(_planar_solve)
+
+
+@kernel
+def _planar_all(axes, origins, tool, lower, upper, zero, points, previous, given, elbow, wrist_target, pitch_given,
+                pitches):
+    """Per sample: angles (S, 4), reached (S,), and the facing solution's distance (S,) and reach (S, 2) [m]."""
+    count = previous.shape[0]
+    angles, reached, distance, bounds = np.empty((count, 4)), np.empty(count, np.bool_), np.empty(count), \
+        np.empty((count, 2))
+    searched = not pitch_given and not wrist_target
+    first_sides = FREE if elbow == FREE and given else (DOWN_ONLY if elbow == DOWN_ONLY else UP_ONLY)
+    for s in range(count):
+        before = previous[s]
+        pitch = pitches[s] if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
+        context = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, first_sides)
+        solved, hit, _ = _planar_solve(context, pitch)
+        if searched or elbow == FREE:
+            wider = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow)
+            values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
+            solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS)
+        facing = _planar_side(context, True, pitch)
+        angles[s], reached[s], distance[s] = solved, hit, facing[3]
+        bounds[s, 0], bounds[s, 1] = facing[4]
+    return angles, reached, distance, bounds
 
 
 def _planar_annulus(arm: Arm, layout: Layout, points) -> tuple[np.ndarray, np.ndarray]:
@@ -221,6 +348,19 @@ def _planar_annulus(arm: Arm, layout: Layout, points) -> tuple[np.ndarray, np.nd
     inner = max(0.0, 2 * lengths.max() - outer)
     distance = np.linalg.norm(points - layout.centre, axis=-1)
     return distance, np.broadcast_to([inner, outer], distance.shape + (2,))
+
+
+def _free_parameter(name: str, value, shape: tuple[int, ...]) -> tuple[bool, np.ndarray]:
+    """(given, (S,) values [rad]) of an optional per-sample parameter; NaN where not given."""
+    if value is None:
+        return False, np.full(math.prod(shape), np.nan)
+    value = np.asarray(value, dtype=float)
+    if not np.isfinite(value).all():
+        raise InputError(f"{name}: contains NaN or infinity")
+    try:
+        return True, np.ascontiguousarray(np.broadcast_to(value, shape).reshape(-1))
+    except ValueError:
+        raise ShapeError(f"{name}: shape {value.shape} does not broadcast to the targets' {shape}") from None
 
 
 def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: str | None = None,
@@ -260,94 +400,23 @@ def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: s
         raise ShapeError(f"previous: shape {previous.shape} does not broadcast with tool_position "
                          f"{points.shape}") from None
     points = np.broadcast_to(points, shape + (3,))
-    previous = np.array(np.broadcast_to(previous, shape + (arm.n,)))
+    flat_points = np.ascontiguousarray(points.reshape(-1, 3))
+    flat_previous = np.ascontiguousarray(np.broadcast_to(previous, shape + (arm.n,)).reshape(-1, arm.n))
+    side = {None: FREE, "up": UP_ONLY, "down": DOWN_ONLY}[elbow]
+    fixed = (arm.axes, arm.origins, arm.tool, arm.lower, arm.upper)
     if layout.kind == "spherical":
-        angles = _solve_spherical(arm, layout, points, previous, given, swivel, elbow, target)
+        swivel_given, swivels = _free_parameter("swivel", swivel, shape)
+        angles, reached, distance, reach = _spherical_all(
+            *fixed, layout.centre, layout.zero, layout.elbow, flat_points, flat_previous, given, swivels, side,
+            target == "wrist")
     else:
-        angles = _solve_planar(arm, layout, points, previous, given, elbow, target, tool_pitch)
-    arm.check_limits(angles)
-    return angles
-
-
-def _spherical_attempt(arm, layout, points, previous, given, swivel, elbow, target, zoom_rounds=ZOOM_ROUNDS):
-    """Angles (..., n), reached (...) and the reach, with the wrist at `previous`."""
-    reach = _spherical_reach(arm, layout, points, previous, target)
-    reached = within(reach.bounds, reach.distance)
-    psi = _default_swivel(arm, layout, reach.line, previous, given, swivel, elbow)
-    angles = _spherical(arm, layout, reach, previous, psi)
-    if swivel is not None and elbow is not None:
-        return angles, reached, reach
-    turns = np.linspace(0, 2 * np.pi, SWIVEL_SEARCH, endpoint=False) if swivel is None else np.array([np.pi])
-
-    def solve(values, failed):
-        count = len(values)
-        sub = _Reach(*(spread(x, failed, count) for x in (reach.line, reach.line, reach.forearm, reach.bends,
-                                                            reach.distance, reach.bounds)))._replace(upper=reach.upper)
-        return (_spherical(arm, layout, sub, spread(previous, failed, count), values),
-                spread(reached, failed, count), spread(miss(reach.bounds, reach.distance), failed, count))
-
-    values = psi + turns.reshape((-1,) + (1,) * psi.ndim)
-    return search(arm, solve, angles, reached, previous, values, zoom_rounds)[0], reached, reach
-
-
-def _solve_spherical(arm, layout, points, previous, given, swivel, elbow, target):
-    angles, reached, reach = _spherical_attempt(arm, layout, points, previous, given, swivel, elbow, target)
-    wrist = layout.elbow + 1
-    if target == "tool" and wrist < arm.n:  # the wrist may bend where the held one fails
-        grid = np.linspace(arm.lower[wrist], arm.upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
-
-        def solve(values, failed):
-            start = np.array(spread(previous, failed, len(values)))
-            start[..., wrist] = values
-            tried, hit, sub = _spherical_attempt(arm, layout, spread(points, failed, len(values)), start, given,
-                                                 swivel, elbow, target, zoom_rounds=0)  # coarse inside
-            return tried, hit, miss(sub.bounds, sub.distance)
-
-        values = np.broadcast_to(grid.reshape((-1,) + (1,) * (previous.ndim - 1)), (len(grid),) + points.shape[:-1])
-        angles, reached = search(arm, solve, angles, reached, previous, values)
-    if not reached.all():
-        if target == "tool" and wrist < arm.n:  # report the nearest miss over the wrist grid and straight
-            grid = np.union1d(grid, [0.0]) if arm.lower[wrist] < 0 < arm.upper[wrist] else grid
-            start = np.array(np.broadcast_to(previous, (len(grid),) + previous.shape))
-            start[..., wrist] = grid.reshape((-1,) + (1,) * (previous.ndim - 1))
-            tried = _spherical_reach(arm, layout, np.broadcast_to(points, (len(grid),) + points.shape), start,
-                                     target)
-            best = np.argmin(miss(tried.bounds, tried.distance), axis=0)[None]
-            reach = reach._replace(distance=np.take_along_axis(tried.distance, best, 0)[0],
-                                   bounds=np.take_along_axis(tried.bounds, best[..., None], 0)[0])
-        raise_unreachable(arm, points, np.where(reached, reach.bounds[..., 0], reach.distance), reach.bounds)
-    return angles
-
-
-def _solve_planar(arm, layout, points, previous, given, elbow, target, tool_pitch):
-    searched = tool_pitch is None and target == "tool"
-    if tool_pitch is None:
-        tool_pitch = np.sum(previous[..., 1:4], axis=-1) if given else 0.0
-    pitch = np.broadcast_to(np.asarray(tool_pitch, dtype=float), points.shape[:-1])
-    sides = (True, False) if elbow is None and given else (elbow != "down",)  # free: the side nearer previous
-    tries = [_planar(arm, layout, points, previous, side, pitch, target) for side in sides]
-    _, _, _, distance, reach = tries[0]
-    angles = pick_nearest(np.stack([t[0] for t in tries]), previous, arm.lower, arm.upper,
-                          np.stack([t[1] for t in tries]))
-    reached = np.any([t[1] for t in tries], axis=0)
-    if searched or elbow is None:
-        shifts = np.linspace(-np.pi, np.pi, PITCH_SEARCH, endpoint=False) if searched else np.zeros(1)
-        sides = (True, False) if elbow is None else (elbow == "up",)
-
-        def solve(values, failed):  # per value, the better elbow side
-            count = len(values)
-            tries = [_planar(arm, layout, spread(points, failed, count), spread(previous, failed, count),
-                             side, values, target)[:3] for side in sides]
-            hits = np.stack([hit for _, hit, _ in tries])
-            best = pick_nearest(np.stack([solved for solved, _, _ in tries]), spread(previous, failed, count),
-                                arm.lower, arm.upper, hits)
-            return best, np.any(hits, axis=0), np.min([short for _, _, short in tries], axis=0)
-
-        values = pitch + shifts.reshape((-1,) + (1,) * pitch.ndim)
-        angles, reached = search(arm, solve, angles, reached, previous, values)
-    if searched:  # every pitch tried: out of reach means outside the chain's shell
-        distance, reach = _planar_annulus(arm, layout, points)
-        raise_unreachable(arm, points, distance, reach)
+        pitch_given, pitches = _free_parameter("tool_pitch", tool_pitch, shape)
+        angles, reached, distance, reach = _planar_all(
+            *fixed, layout.zero, flat_points, flat_previous, given, side, target == "wrist", pitch_given, pitches)
+    angles, reached = angles.reshape(shape + (arm.n,)), reached.reshape(shape)
+    distance, reach = distance.reshape(shape), reach.reshape(shape + (2,))
+    if layout.kind == "planar" and tool_pitch is None and target == "tool":  # every pitch tried: outside the shell?
+        raise_unreachable(arm, points, *_planar_annulus(arm, layout, points))
         if not reached.all():
             where = np.argwhere(~reached)[0]
             raise UnreachableError(f"arm {arm.name}: point {np.round(points[tuple(where)], 6).tolist()} lies "
@@ -355,4 +424,5 @@ def _solve_planar(arm, layout, points, previous, given, elbow, target, tool_pitc
                                    "give tool_pitch", distance=0.0)
     elif not reached.all():
         raise_unreachable(arm, points, np.where(reached, reach[..., 0], distance), reach)
+    arm.check_limits(angles)
     return angles

@@ -11,10 +11,17 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from armctl import rotation
+from armctl.chain import chain_rotation
 from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
 from armctl.errors import JointLimitError, PlanningError, ShapeError, UnreachableError
-from armctl.group_ik import chain_rotation, davenport_branches, wrap
+from armctl.group_ik import davenport_branches
 from armctl.kinematics import GIMBAL_TOLERANCE, Arm
+
+
+def wrap(angle):
+    """Angles wrapped to (-π, π] [rad]."""
+    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
+
 
 PRESETS = ("armctl-4", "armctl-6", "openmanipulator-x")
 DEG = math.pi / 180
