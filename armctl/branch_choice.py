@@ -74,22 +74,20 @@ def into_limits(angle, lower, upper):
 
 @kernel
 def unwrap(candidates, previous, lower, upper):
-    """Paths (N, B, k): each label's angles unwrapped along the samples from `previous` (k,),
-    then shifted by a multiple of 2π per joint where that brings the first sample within
-    [lower, upper] (k,) and the nearest copy is not."""
-    paths = np.empty_like(candidates)
+    """Candidates (N, B, k) made paths, in place: each label's angles unwrapped along the samples
+    from `previous` (k,), then shifted by a multiple of 2π per joint where that brings the first
+    sample within [lower, upper] (k,) and the nearest copy is not."""
     for b in range(candidates.shape[1]):
         for j in range(candidates.shape[2]):
             last = previous[j]
             for n in range(candidates.shape[0]):
                 raw = candidates[n, b, j]
                 last = raw + TWO_PI * round((last - raw) / TWO_PI)
-                paths[n, b, j] = last
-            shift = into_limits(paths[0, b, j], lower[j], upper[j]) - paths[0, b, j]
+                candidates[n, b, j] = last
+            shift = into_limits(candidates[0, b, j], lower[j], upper[j]) - candidates[0, b, j]
             if shift != 0.0:
                 for n in range(candidates.shape[0]):
-                    paths[n, b, j] += shift
-    return paths
+                    candidates[n, b, j] += shift
 
 
 @kernel
@@ -129,19 +127,19 @@ def choose(paths, previous, lower, upper):
     labels = paths.shape[1]
     if labels == 1:
         return 0
-    jumps = np.empty(labels)
+    nearest_jump = np.inf
     for b in range(labels):
-        jumps[b] = _squared_distance(paths[0, b], previous)
-    nearest = jumps.min()
+        nearest_jump = min(nearest_jump, _squared_distance(paths[0, b], previous))
     best, best_cost = 0, np.inf
     for b in range(labels):
-        if paths.shape[0] > 1 and jumps[b] > nearest + 1e-9:
+        jump = _squared_distance(paths[0, b], previous)
+        if paths.shape[0] > 1 and jump > nearest_jump + 1e-9:
             continue
         worst = 0.0
         for n in range(paths.shape[0]):
             worst = max(worst, limit_cost(paths[n, b], lower, upper))
-        if worst + jumps[b] < best_cost:
-            best, best_cost = b, worst + jumps[b]
+        if worst + jump < best_cost:
+            best, best_cost = b, worst + jump
     return best
 
 

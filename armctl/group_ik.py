@@ -25,7 +25,7 @@ from armctl.branch_choice import choose, hold_first, relabel, unwrap
 from armctl.compiled import kernel
 from armctl.errors import PlanningError
 from armctl.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, length, qmul,
-                               quat_angle, rotate, row3, vec3, wrap)
+                               quat_angle, rotate, row3, unit4, vec3, wrap)
 
 PERPENDICULAR_TOLERANCE = 1e-9  # |cos| between axes that counts as perpendicular
 PARALLEL_TOLERANCE = 1e-9  # |sin| between axes that counts as parallel
@@ -144,10 +144,11 @@ def twist(q, axis):
 # -- a whole group, over paths -----------------------------------------------------------------
 
 @kernel
-def solve_group(axes, link, q, previous, lower, upper, tolerance, pointing_only):
+def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointing_only):
     """Joint angles (M, N, k) [rad], residual (M, N) [rad] and singular flags (M, N) of a group
-    with axes (k, 3) for local targets q (M, N, 4): M paths of N samples, each continuing from
-    previous (M, k) within [lower, upper] (k,).
+    with axes (k, 3) for local targets q (M, N, 4) (any length: normalised here), M paths of N
+    samples, each continuing from previous (M, n)[:, first:first + k] within [lower, upper]
+    (n,)[first:first + k]; and False instead of solving if some q is zero or not finite.
 
     link (3,): an S2 group's pointing direction. pointing_only: only where q turns it counts
     (both branches point it; residual = asked vs reached direction). Otherwise an S2 path keeps
@@ -158,55 +159,61 @@ def solve_group(axes, link, q, previous, lower, upper, tolerance, pointing_only)
     path = samples > 1
     labels = 1 if k == 1 or (k == 2 and not pointing_only and not path) else 2
     a1, a2, a3, d = row3(axes, 0), row3(axes, min(1, k - 1)), row3(axes, k - 1), vec3(link)
+    low, high = lower[first:first + k], upper[first:first + k]
     angles = np.empty((rows, samples, k))
     residual = np.empty((rows, samples))  # np.zeros would keep callers passing kernels from caching
     residual[:] = 0.0
     singular = np.empty((rows, samples), np.bool_)
+    targets = np.empty((samples, 4))
     candidates = np.empty((samples, labels, k))
     for m in range(rows):
+        start = previous[m, first:first + k]
         for n in range(samples):
-            qn = (q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3])
+            qn, valid = unit4((q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3]))
+            if not valid:
+                return angles, residual, singular, False
+            targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3] = qn
             lock = np.inf
             if k == 1:
                 candidates[n, 0, 0], residual[m, n] = twist(qn, a1)
             elif k == 2:
-                first, second, lock = pointing(qn, a1, a2, d)
+                branch1, branch2, lock = pointing(qn, a1, a2, d)
                 if labels == 2:
-                    candidates[n, 0, 0], candidates[n, 0, 1] = first
-                    candidates[n, 1, 0], candidates[n, 1, 1] = second
+                    candidates[n, 0, 0], candidates[n, 0, 1] = branch1
+                    candidates[n, 1, 0], candidates[n, 1, 1] = branch2
                 else:  # one sample: the branch nearest the asked orientation
-                    gap0 = quat_angle(qn, qmul(axis_angle(a1, first[0]), axis_angle(a2, first[1])))
-                    gap1 = quat_angle(qn, qmul(axis_angle(a1, second[0]), axis_angle(a2, second[1])))
-                    candidates[n, 0, 0], candidates[n, 0, 1] = first if gap0 <= gap1 else second
-                    residual[m, n] = min(gap0, gap1)
+                    gap1 = quat_angle(qn, qmul(axis_angle(a1, branch1[0]), axis_angle(a2, branch1[1])))
+                    gap2 = quat_angle(qn, qmul(axis_angle(a1, branch2[0]), axis_angle(a2, branch2[1])))
+                    candidates[n, 0, 0], candidates[n, 0, 1] = branch1 if gap1 <= gap2 else branch2
+                    residual[m, n] = min(gap1, gap2)
             else:
-                first3, second3, lock = davenport(qn, a1, a2, a3)
-                candidates[n, 0, 0], candidates[n, 0, 1], candidates[n, 0, 2] = first3
-                candidates[n, 1, 0], candidates[n, 1, 1], candidates[n, 1, 2] = second3
+                triple1, triple2, lock = davenport(qn, a1, a2, a3)
+                candidates[n, 0, 0], candidates[n, 0, 1], candidates[n, 0, 2] = triple1
+                candidates[n, 1, 0], candidates[n, 1, 1], candidates[n, 1, 2] = triple2
             singular[m, n] = lock < tolerance
         if labels == 2 and path:
             relabel(candidates, singular[m])
         if singular[m].any():
-            hold_first(candidates, singular[m], previous[m, 0])
+            hold_first(candidates, singular[m], start[0])
             for n in range(samples):  # the first angle held: the dependent one takes the rest
                 if singular[m, n]:
-                    qn = (q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3])
+                    qn = (targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3])
                     for b in range(labels):
                         if k == 3:
                             candidates[n, b, 2] = third_angle(qn, a1, a2, a3, candidates[n, b, 0],
                                                               candidates[n, b, 1])
                         elif k == 2 and not pointing_only:  # along axis 1 it only rolls: from q
                             candidates[n, b, 0] = first_of_pair(qn, a1, a2, candidates[n, b, 1])
-        paths = unwrap(candidates, previous[m], lower, upper)
-        angles[m] = paths[:, choose(paths, previous[m], lower, upper)]
+        unwrap(candidates, start, low, high)
+        angles[m] = candidates[:, choose(candidates, start, low, high)]
         for n in range(samples):
-            qn = (q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3])
+            qn = (targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3])
             if pointing_only:  # exact for perpendicular axes; measured, for any axes
                 asked, reached = rotate(qn, d), rotate(chain(axes, angles[m, n], 0, k), d)
                 residual[m, n] = math.atan2(length(cross(asked, reached)), dot(asked, reached))
             elif (k == 2 and path) or singular[m, n]:  # the roll a path cannot make; what held samples reach
                 residual[m, n] = quat_angle(qn, chain(axes, angles[m, n], 0, k))
-    return angles, residual, singular
+    return angles, residual, singular, True
 
 
 @kernel

@@ -30,7 +30,7 @@ import numpy as np
 from armctl import rotation
 from armctl.chain import chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec, find_arm, load_arm
-from armctl.errors import InputError, JointLimitError, PlanningError, ShapeError
+from armctl.errors import InputError, JointLimitError, PlanningError, QuaternionError, ShapeError
 from armctl.group_ik import check_davenport_axes, check_pointing, default_pointing, solve_group
 
 log = logging.getLogger(__name__)
@@ -151,6 +151,7 @@ class Arm:
         self.servo_offsets = np.array([j.servo.offset for j in spec.joints])  # [rad]
         self.servo_directions = np.array([j.servo.direction for j in spec.joints])
         self._problems = {name: _solver_problem(group) for name, group in self.groups.items()}
+        self._rest = np.zeros(self.n)  # the default `previous` (never written: copied into results)
 
     @classmethod
     def from_config(cls, spec_or_path: ArmSpec | str | Path) -> Arm:
@@ -218,30 +219,31 @@ class Arm:
         angle is held (`singular`). JointLimitError (check_limits) names joint, angle, limit.
         """
         _check_frame(frame)
-        shape, quats = self._orientations(orientations)
+        shape, targets = self._orientations(orientations, normalized=frame == "world")
         rows_shape = shape[:-1] if sequence and shape else shape
         steps = shape[-1] if sequence and shape else 1
-        previous = np.zeros(self.n) if previous is None else self._angles(previous, "previous")
-        try:
-            previous = np.broadcast_to(previous, rows_shape + (self.n,))
-        except ValueError:
-            raise ShapeError(f"previous: shape {previous.shape} does not broadcast to "
-                             f"{rows_shape + (self.n,)} for orientations of shape {shape + (4,)}") from None
+        previous = self._rest if previous is None else self._angles(previous, "previous")
+        if previous.shape[:-1] != rows_shape:
+            try:
+                previous = np.broadcast_to(previous, rows_shape + (self.n,))
+            except ValueError:
+                raise ShapeError(f"previous: shape {previous.shape} does not broadcast to "
+                                 f"{rows_shape + (self.n,)} for orientations of shape {shape + (4,)}") from None
         rows = math.prod(rows_shape)
-        start = previous.reshape(rows, self.n)
-        angles = np.repeat(start[:, None], steps, axis=1)  # (M, N, n)
+        start = np.ascontiguousarray(previous.reshape(rows, self.n))
+        angles = np.empty((rows, steps, self.n))
+        angles[:] = start[:, None]
         residual, singular = {}, {}
         for name, group in self.groups.items():
-            if name not in quats:
+            if name not in targets:
                 continue
-            pointing_only = quats[name].shape[-1] == 3
-            q = quats[name].reshape(rows, steps, quats[name].shape[-1])
+            pointing_only = targets[name].shape[-1] == 3
+            q = targets[name].reshape(rows, steps, targets[name].shape[-1])
             if pointing_only:
                 q = rotation.from_two_vectors(group.pointing, q)
             if frame == "world":
                 q = rotation.relative(self.link_orientation(angles, group.parent), q, "local")
-            solved, gap, locked = self._solve_group(group, q, start[:, group.slice], gimbal_tolerance,
-                                                    pointing_only)
+            solved, gap, locked = self._solve_group(group, q, start, gimbal_tolerance, pointing_only, targets[name])
             angles[..., group.slice] = solved
             residual[name] = gap.reshape(shape)
             singular[name] = locked.reshape(shape)
@@ -253,7 +255,9 @@ class Arm:
             self.check_limits(angles)
         return IKSolution(angles, residual, singular)
 
-    def _orientations(self, orientations) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+    def _orientations(self, orientations, normalized: bool) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+        """(leading shape, {group: targets}): quaternions (..., 4) as given (the solver normalises
+        them) or, `normalized`, unit; for S2 groups also unit directions (..., 3)."""
         if not isinstance(orientations, Mapping):
             raise InputError(f"orientations: expected a mapping {{group: quaternions}}, "
                              f"got {type(orientations).__name__}")
@@ -261,15 +265,16 @@ class Arm:
         if unknown:
             raise PlanningError(f"arm {self.name} has no group {unknown[0]!r}; it has: "
                                 f"{', '.join(self.groups)}")
-        quats = {name: self._target(name, q) for name, q in orientations.items()}
-        shapes = {name: q.shape[:-1] for name, q in quats.items()}
+        targets = {name: self._target(name, q, normalized) for name, q in orientations.items()}
+        shapes = {name: q.shape[:-1] for name, q in targets.items()}
         if len(set(shapes.values())) > 1:
             listed = ", ".join(f"{name} {s + (4,)}" for name, s in shapes.items())
             raise ShapeError(f"orientations: every group needs the same shape, got {listed}")
-        return (next(iter(shapes.values())) if shapes else ()), quats
+        return (next(iter(shapes.values())) if shapes else ()), targets
 
-    def _target(self, name: str, target) -> np.ndarray:
-        """A group's target: unit quaternions (..., 4), or for an S2 group unit directions (..., 3)."""
+    def _target(self, name: str, target, normalized: bool = True) -> np.ndarray:
+        """A group's target: quaternions (..., 4) (unit if `normalized`; else as given, checked
+        by the solver), or for an S2 group unit directions (..., 3)."""
         target = np.asarray(target, dtype=float)
         if self.groups[name].kind == "S2" and target.ndim and target.shape[-1] == 3:
             if not np.isfinite(target).all():
@@ -278,17 +283,24 @@ class Arm:
             if (length == 0).any():
                 raise InputError(f"{name}: a zero vector is not a direction")
             return target / length
-        return rotation.normalize(target)
+        if normalized or target.ndim == 0 or target.shape[-1] != 4:
+            return rotation.normalize(target)  # or its error
+        return target
 
     def _solve_group(self, group: Group, q: np.ndarray, previous: np.ndarray, tolerance: float,
-                     pointing_only: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                     pointing_only: bool, asked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Joint angles (M, N, k), residual (M, N) [rad] and singular flags (M, N) of one group
-        for local q (M, N, 4), each of the M paths continuing from previous (M, k)."""
+        for local q (M, N, 4), each of the M paths continuing from previous (M, n)."""
         if self._problems[group.name]:
             raise PlanningError(self._problems[group.name])
         link = group.pointing if group.pointing is not None else self.axes[0]
-        return solve_group(group.axes, link, np.ascontiguousarray(q), np.ascontiguousarray(previous),
-                           self.lower[group.slice], self.upper[group.slice], tolerance, pointing_only)
+        solved, gap, locked, valid = solve_group(group.axes, link, np.ascontiguousarray(q), previous,
+                                                 group.joint_indices[0], self.lower, self.upper, tolerance,
+                                                 pointing_only)
+        if not valid:
+            rotation.normalize(asked)  # raises, naming what is wrong with the target
+            raise QuaternionError(f"{group.name}: a target quaternion is zero or not finite")
+        return solved, gap, locked
 
     def check_limits(self, angles) -> None:
         """JointLimitError for the first joint angle (..., n) [rad] outside its limits."""

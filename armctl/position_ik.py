@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from armctl.branch_choice import nearest
+from armctl.branch_choice import nearest, outside_limits
 from armctl.chain import joint_position
 from armctl.compiled import kernel
 from armctl.errors import InputError, PlanningError, ShapeError, UnreachableError
@@ -46,6 +46,7 @@ SWIVEL_SEARCH = 36  # swivel angles tried when the default one passes a limit
 PITCH_SEARCH = 72  # tool pitches tried when the default one cannot reach or passes a limit
 WRIST_SEARCH = 24  # first-wrist-joint angles tried when the held wrist cannot reach (tool target)
 FREE, UP_ONLY, DOWN_ONLY = 0, 1, 2  # elbow choice in the kernels: searched, "up", "down"
+_SIDES = {None: FREE, "up": UP_ONLY, "down": DOWN_ONLY}
 
 
 class Layout(NamedTuple):
@@ -164,8 +165,7 @@ def _spherical_solve(context, psi):
         q[b, 0, 0], q[b, 0, 1], q[b, 0, 2], q[b, 0, 3] = from_frames(world, _frame(link_line, link_side))
         starts[b] = previous
         starts[b, e] = theta
-    shoulder = solve_group(axes[:3], axes[0], q, starts[:, :3].copy(), lower[:3], upper[:3],
-                           POSITION_GIMBAL_TOLERANCE, False)[0]
+    shoulder = solve_group(axes[:3], axes[0], q, starts, 0, lower, upper, POSITION_GIMBAL_TOLERANCE, False)[0]
     starts[:, :3] = shoulder[:, 0]
     both = np.empty(2, np.bool_)
     both[:] = True
@@ -187,7 +187,7 @@ def _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point
     context = (axes, origins, tool, lower, upper, e, upper_arm, forearm, line, bends, previous, reached,
                miss(bounds, distance))
     angles = _spherical_solve(context, psi)[0]
-    if not math.isnan(swivel) and elbow != FREE:
+    if not reached or (not math.isnan(swivel) and elbow != FREE):  # no swivel changes the reach
         return angles, reached, distance, bounds
     if math.isnan(swivel):
         values = evenly_spaced(psi, 2.0 * math.pi, SWIVEL_SEARCH)
@@ -214,17 +214,19 @@ _search_wrist = searcher(_wrist_solve)
 @kernel
 def _spherical_all(axes, origins, tool, lower, upper, centre, zero, e, points, previous, given, swivels, elbow,
                    wrist_target):
-    """Per sample: angles (S, n), reached (S,), distance (S,) and reach (S, 2) [m] to report."""
+    """Per sample: angles (S, n), reached (S,), distance (S,) and reach (S, 2) [m] to report; and
+    whether every sample is reached within the limits. swivels: (S,) or (1,) for all [rad], NaN: free."""
     count, n = previous.shape
+    ok = True
     wrist = e + 1
     angles, reached, distance, bounds = np.empty((count, n)), np.empty(count, np.bool_), np.empty(count), \
         np.empty((count, 2))
     for s in range(count):
+        swivel = swivels[s] if swivels.shape[0] > 1 else swivels[0]
         solved, hit, far, reach = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, points[s],
-                                                     previous[s], given, swivels[s], elbow, wrist_target, ZOOM_ROUNDS)
+                                                     previous[s], given, swivel, elbow, wrist_target, ZOOM_ROUNDS)
         if not wrist_target and wrist < n:  # the wrist may bend where the held one fails
-            context = (axes, origins, tool, lower, upper, centre, zero, e, points[s], previous[s], given, swivels[s],
-                       elbow)
+            context = (axes, origins, tool, lower, upper, centre, zero, e, points[s], previous[s], given, swivel, elbow)
             grid = np.linspace(lower[wrist], upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
             solved, hit = _search_wrist(context, solved, hit, previous[s], lower, upper, grid, ZOOM_ROUNDS)
             if not hit:  # report the nearest miss over the wrist grid and straight
@@ -238,7 +240,8 @@ def _spherical_all(axes, origins, tool, lower, upper, centre, zero, e, points, p
                         best, far, reach = miss(tried[5], tried[4]), tried[4], tried[5]
         angles[s], reached[s], distance[s] = solved, hit, far
         bounds[s, 0], bounds[s, 1] = reach
-    return angles, reached, distance, bounds
+        ok = ok and hit and not outside_limits(solved, lower, upper)
+    return angles, reached, distance, bounds, ok
 
 
 # -- waist yaw + planar pitch chain ----------------------------------------------------------
@@ -263,9 +266,10 @@ def _lift(origins, yaw_axis, pitch_axis, bend, toward):
 
 
 @kernel
-def _planar_side(context, up, tool_pitch):
-    """Angles (4,), reached, miss [m], and the facing solution's distance and reach [m], for the
-    elbow side `up` and the tool pitch [rad]."""
+def _planar_reach(context, tool_pitch, turn):
+    """Facing the target (turn 0) or reaching back over the top (1): the waist heading [rad],
+    the pitch joint -> wrist joint vector (yaw link frame), its length, the two elbow angles and
+    the (nearest, farthest) reach [m]."""
     axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
     yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
     offset = sub(vec3(point), row3(zero, 0))
@@ -274,44 +278,46 @@ def _planar_side(context, up, tool_pitch):
         yaw = previous[0]
     else:
         yaw = angle_about(yaw_axis, cross(pitch_axis, yaw_axis), level)
-    candidates, reached = np.empty((2, 4)), np.empty(2, np.bool_)
-    shortest, facing, facing_bounds = np.inf, 0.0, (0.0, 0.0)
-    for i in range(2):  # facing the target, or reaching back over the top
-        heading = previous[0] + wrap(yaw + i * math.pi - previous[0])
-        local = rotate_about(yaw_axis, -heading, offset)
-        if not wrist_target:
-            local = sub(local, rotate_about(pitch_axis, tool_pitch, vec3(tool)))
-        toward = sub(local, row3(origins, 1))  # pitch joint -> wrist joint, yaw link frame
-        distance = length(toward)
-        bends, bounds = elbow_angles(row3(origins, 2), row3(origins, 3), pitch_axis, distance)
-        if i == 0:
-            facing, facing_bounds = distance, bounds
-        reached[i] = within(bounds, distance)
-        shortest = min(shortest, miss(bounds, distance))
-        lift0, up0 = _lift(origins, yaw_axis, pitch_axis, bends[0], toward)
-        lift1, _ = _lift(origins, yaw_axis, pitch_axis, bends[1], toward)
-        first = up0 == up
-        lift = previous[1] + wrap((lift0 if first else lift1) - previous[1])
-        bend = previous[2] + wrap((bends[0] if first else bends[1]) - previous[2])
-        candidates[i, 0], candidates[i, 1], candidates[i, 2] = heading, lift, bend
-        candidates[i, 3] = previous[3] if wrist_target else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
-    best = nearest(candidates, previous, lower, upper, reached)
-    return candidates[best].copy(), reached[0] or reached[1], shortest, facing, facing_bounds
+    heading = previous[0] + wrap(yaw + turn * math.pi - previous[0])
+    local = rotate_about(yaw_axis, -heading, offset)
+    if not wrist_target:
+        local = sub(local, rotate_about(pitch_axis, tool_pitch, vec3(tool)))
+    toward = sub(local, row3(origins, 1))
+    distance = length(toward)
+    bends, bounds = elbow_angles(row3(origins, 2), row3(origins, 3), pitch_axis, distance)
+    return heading, toward, distance, bends, bounds
 
 
 @kernel
 def _planar_solve(context, tool_pitch):
-    """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the context's elbow sides the
-    better one."""
-    previous, lower, upper, sides = context[7], context[3], context[4], context[9]
-    if sides != FREE:
-        return _planar_side(context, sides == UP_ONLY, tool_pitch)[:3]
-    above, hit_above, short_above, _, _ = _planar_side(context, True, tool_pitch)
-    below, hit_below, short_below, _, _ = _planar_side(context, False, tool_pitch)
-    tries, hits = np.empty((2, 4)), np.empty(2, np.bool_)
-    tries[0], tries[1], hits[0], hits[1] = above, below, hit_above, hit_below
-    best = nearest(tries, previous, lower, upper, hits)
-    return tries[best].copy(), hit_above or hit_below, min(short_above, short_below)
+    """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the candidates facing the target
+    and reaching back over the top, with the elbow on the context's side(s), the nearest."""
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
+    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
+    candidates, reached = np.empty((4, 4)), np.empty(4, np.bool_)
+    reached[:] = True
+    count, shortest = 0, np.inf
+    for turn in range(2):
+        heading, toward, distance, bends, bounds = _planar_reach(context, tool_pitch, turn)
+        hit = within(bounds, distance)
+        shortest = min(shortest, miss(bounds, distance))
+        if not hit:  # out of reach this way: only its miss counts
+            continue
+        lift0, up0 = _lift(origins, yaw_axis, pitch_axis, bends[0], toward)
+        lift1 = _lift(origins, yaw_axis, pitch_axis, bends[1], toward)[0]
+        for up in (True, False):  # the two branches lie on opposite sides of the shoulder -> wrist line
+            if (sides == UP_ONLY and not up) or (sides == DOWN_ONLY and up):
+                continue
+            first = up0 == up
+            lift = previous[1] + wrap((lift0 if first else lift1) - previous[1])
+            bend = previous[2] + wrap((bends[0] if first else bends[1]) - previous[2])
+            hand = previous[3] if wrist_target else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
+            candidates[count, 0], candidates[count, 1], candidates[count, 2] = heading, lift, bend
+            candidates[count, 3] = hand
+            count += 1
+    if count == 0:  # neither way reaches
+        return previous.copy(), False, shortest
+    return candidates[nearest(candidates[:count], previous, lower, upper, reached[:count])].copy(), True, shortest
 
 
 _search_pitch = searcher(_planar_solve)
@@ -320,25 +326,32 @@ _search_pitch = searcher(_planar_solve)
 @kernel
 def _planar_all(axes, origins, tool, lower, upper, zero, points, previous, given, elbow, wrist_target, pitch_given,
                 pitches):
-    """Per sample: angles (S, 4), reached (S,), and the facing solution's distance (S,) and reach (S, 2) [m]."""
+    """Per sample: angles (S, 4), reached (S,), and the facing solution's distance (S,) and reach (S, 2) [m];
+    and whether every sample is reached within the limits (distance and reach are reported, for the
+    others 0). pitches: (S,) or (1,) for all [rad]."""
     count = previous.shape[0]
+    ok = True
     angles, reached, distance, bounds = np.empty((count, 4)), np.empty(count, np.bool_), np.empty(count), \
         np.empty((count, 2))
     searched = not pitch_given and not wrist_target
     first_sides = FREE if elbow == FREE and given else (DOWN_ONLY if elbow == DOWN_ONLY else UP_ONLY)
     for s in range(count):
         before = previous[s]
-        pitch = pitches[s] if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
+        pitch = (pitches[s] if pitches.shape[0] > 1 else pitches[0]) if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
         context = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, first_sides)
         solved, hit, _ = _planar_solve(context, pitch)
         if searched or elbow == FREE:
             wider = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow)
             values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
             solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS)
-        facing = _planar_side(context, True, pitch)
-        angles[s], reached[s], distance[s] = solved, hit, facing[3]
-        bounds[s, 0], bounds[s, 1] = facing[4]
-    return angles, reached, distance, bounds
+        angles[s], reached[s] = solved, hit
+        if hit and not outside_limits(solved, lower, upper):
+            distance[s], bounds[s, 0], bounds[s, 1] = 0.0, 0.0, 0.0  # nothing to report
+        else:  # the facing solution's reach, to report
+            ok = False
+            facing = _planar_reach(context, pitch, 0)
+            distance[s], bounds[s, 0], bounds[s, 1] = facing[2], facing[4][0], facing[4][1]
+    return angles, reached, distance, bounds, ok
 
 
 def _planar_annulus(arm: Arm, layout: Layout, points) -> tuple[np.ndarray, np.ndarray]:
@@ -350,13 +363,18 @@ def _planar_annulus(arm: Arm, layout: Layout, points) -> tuple[np.ndarray, np.nd
     return distance, np.broadcast_to([inner, outer], distance.shape + (2,))
 
 
+_NOT_GIVEN = np.full(1, np.nan)  # a free parameter left to the solver
+
+
 def _free_parameter(name: str, value, shape: tuple[int, ...]) -> tuple[bool, np.ndarray]:
-    """(given, (S,) values [rad]) of an optional per-sample parameter; NaN where not given."""
+    """(given, values [rad] (S,) or (1,) for every sample) of an optional per-sample parameter."""
     if value is None:
-        return False, np.full(math.prod(shape), np.nan)
+        return False, _NOT_GIVEN
     value = np.asarray(value, dtype=float)
     if not np.isfinite(value).all():
         raise InputError(f"{name}: contains NaN or infinity")
+    if value.ndim == 0:
+        return True, value.reshape(1)
     try:
         return True, np.ascontiguousarray(np.broadcast_to(value, shape).reshape(-1))
     except ValueError:
@@ -393,28 +411,31 @@ def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: s
         raise PlanningError(f"arm {arm.name} has no joint after its elbow, so no wrist centre; "
                             "use target='tool'")
     given = previous is not None
-    previous = np.zeros(arm.n) if previous is None else arm._angles(previous, "previous")
-    try:
-        shape = np.broadcast_shapes(points.shape[:-1], previous.shape[:-1])
-    except ValueError:
-        raise ShapeError(f"previous: shape {previous.shape} does not broadcast with tool_position "
-                         f"{points.shape}") from None
-    points = np.broadcast_to(points, shape + (3,))
+    previous = arm._rest if previous is None else arm._angles(previous, "previous")
+    shape = points.shape[:-1]
+    if previous.shape[:-1] != shape:
+        try:
+            shape = np.broadcast_shapes(shape, previous.shape[:-1])
+        except ValueError:
+            raise ShapeError(f"previous: shape {previous.shape} does not broadcast with tool_position "
+                             f"{points.shape}") from None
+        points, previous = np.broadcast_to(points, shape + (3,)), np.broadcast_to(previous, shape + (arm.n,))
     flat_points = np.ascontiguousarray(points.reshape(-1, 3))
-    flat_previous = np.ascontiguousarray(np.broadcast_to(previous, shape + (arm.n,)).reshape(-1, arm.n))
-    side = {None: FREE, "up": UP_ONLY, "down": DOWN_ONLY}[elbow]
+    flat_previous = np.ascontiguousarray(previous.reshape(-1, arm.n))
+    side = _SIDES[elbow]
     fixed = (arm.axes, arm.origins, arm.tool, arm.lower, arm.upper)
     if layout.kind == "spherical":
-        swivel_given, swivels = _free_parameter("swivel", swivel, shape)
-        angles, reached, distance, reach = _spherical_all(
-            *fixed, layout.centre, layout.zero, layout.elbow, flat_points, flat_previous, given, swivels, side,
-            target == "wrist")
+        angles, reached, distance, reach, ok = _spherical_all(
+            *fixed, layout.centre, layout.zero, layout.elbow, flat_points, flat_previous, given,
+            _free_parameter("swivel", swivel, shape)[1], side, target == "wrist")
     else:
         pitch_given, pitches = _free_parameter("tool_pitch", tool_pitch, shape)
-        angles, reached, distance, reach = _planar_all(
+        angles, reached, distance, reach, ok = _planar_all(
             *fixed, layout.zero, flat_points, flat_previous, given, side, target == "wrist", pitch_given, pitches)
-    angles, reached = angles.reshape(shape + (arm.n,)), reached.reshape(shape)
-    distance, reach = distance.reshape(shape), reach.reshape(shape + (2,))
+    angles = angles.reshape(shape + (arm.n,))
+    if ok:  # every sample reached within the limits
+        return angles
+    reached, distance, reach = reached.reshape(shape), distance.reshape(shape), reach.reshape(shape + (2,))
     if layout.kind == "planar" and tool_pitch is None and target == "tool":  # every pitch tried: outside the shell?
         raise_unreachable(arm, points, *_planar_annulus(arm, layout, points))
         if not reached.all():

@@ -158,6 +158,21 @@ def from_frames(a, b):
 
 
 @kernel
+def unit4(q):
+    """q scaled to unit length and True, or q and False where it is zero or not finite
+    (scaled by its largest component first, so no finite quaternion over- or underflows)."""
+    for i in range(4):
+        if not math.isfinite(q[i]):
+            return q, False
+    s = max(abs(q[0]), abs(q[1]), abs(q[2]), abs(q[3]))
+    if s == 0.0:
+        return q, False
+    a = (q[0] / s, q[1] / s, q[2] / s, q[3] / s)
+    n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3])
+    return (a[0] / n, a[1] / n, a[2] / n, a[3] / n), True
+
+
+@kernel
 def quat_angle(q, r):
     """The angle [rad] in [0, π] of the rotation taking unit q to unit r: 2·atan2(|q - r|, |q + r|)
     on the nearer side of the double cover, accurate near 0 and π."""

@@ -63,7 +63,7 @@ def test_scalar_rotation_forms_match_scipy():
     q[:10] = r[:10] * np.array([[1.0], [-1.0]] * 5)  # equal rotations, both signs
     r[10:20] = rotation.qmul(q[10:20], rotation.from_axis_angle([0, 0, 1.0], np.pi - 1e-9))  # near π apart
     v = rng.normal(size=(2000, 3))
-    a, b = Rotation.random(2000, rng=4).as_matrix(), Rotation.random(2000, rng=5).as_matrix()
+    a, b = (Rotation.from_quat(rng.normal(size=(2000, 4))).as_matrix() for _ in range(2))
     turned, angle, framed = _scalar_forms(q, r, v, a, b)
     to_scipy = Rotation.from_quat(q, scalar_first=True)
     np.testing.assert_allclose(turned, to_scipy.apply(v), atol=1e-14)
@@ -82,12 +82,14 @@ def test_unwrap_is_numpy_unwrap_from_previous_then_into_the_limits():
     wrapped = np.pi - np.mod(np.pi - np.cumsum(steps, axis=0), 2 * np.pi)
     previous = rng.uniform(-3.0, 3.0, size=3)
     wide = np.full(3, 1e9)
-    got = unwrap(wrapped, previous, -wide, wide)
+    got = wrapped.copy()
+    unwrap(got, previous, -wide, wide)
     expected = np.unwrap(np.concatenate([np.broadcast_to(previous, (1, 2, 3)), wrapped]), axis=0)[1:]
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
     assert np.max(np.abs(np.diff(got, axis=0))) < np.pi
     # limits that exclude the copy nearest `previous`: the whole path moves by 2π
     lower, upper = previous + 2.0, previous + 2.0 + 2.5 * np.pi
-    shifted = unwrap(wrapped[:1], previous, lower, upper)
+    shifted = wrapped[:1].copy()
+    unwrap(shifted, previous, lower, upper)
     first = previous + (np.pi - np.mod(np.pi - (wrapped[0] - previous), 2 * np.pi))
     np.testing.assert_allclose(shifted[0], np.where((first < lower) | (first > upper), first + 2 * np.pi, first))
