@@ -144,6 +144,14 @@ def choose(paths, previous, lower, upper):
 
 
 @kernel
+def candidate_cost(angles, previous, lower, upper, reached):
+    """How far candidate angles (k,) are from `previous` (k,): the squared distance, plus
+    `limit_cost` past [lower, upper] and 1e7 if not reached (valid candidates cost < 1e6)."""
+    cost = limit_cost(angles, lower, upper) + _squared_distance(angles, previous)
+    return cost if reached else cost + 1e7
+
+
+@kernel
 def nearest(candidates, previous, lower, upper, reached):
     """Index of the candidate (C, k) reached (C,) and within [lower, upper] nearest `previous` (k,),
     after moving each into the limits by 2π where that helps (in place)."""
@@ -151,9 +159,7 @@ def nearest(candidates, previous, lower, upper, reached):
     for c in range(candidates.shape[0]):
         for j in range(candidates.shape[1]):
             candidates[c, j] = into_limits(candidates[c, j], lower[j], upper[j])
-        cost = limit_cost(candidates[c], lower, upper) + _squared_distance(candidates[c], previous)
-        if not reached[c]:
-            cost += 1e7
+        cost = candidate_cost(candidates[c], previous, lower, upper, reached[c])
         if cost < best_cost:
             best, best_cost = c, cost
     return best

@@ -4,14 +4,67 @@ Why numba: one IK solve is a few hundred floating-point operations spread over ~
 steps (candidates, branch choice, unwrapping, limits); numpy spends ~1 µs on each step for a
 single sample, so a solve cost 150–2500 µs. The same steps written as loops over samples and
 compiled cost ~1 µs per sample, for one sample or a million, from one copy of the math.
-The first call of a kernel in a fresh install compiles it (seconds); later runs load it.
+
+The first use of a kernel in a fresh install compiles it (seconds; all of them, about half a
+minute); later runs load it. numba checks only a kernel's own file for changes, but kernels
+inline kernels from other modules, so the cache lives in a directory named by a hash of every
+kernel module's source (`CACHE_DIR`): any edit or upgrade starts a fresh cache.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import sys
+import tempfile
+from pathlib import Path
+
 import numba
+
+KERNEL_MODULES = ("compiled", "scalar_ops", "chain", "branch_choice", "group_ik", "reach", "position_ik")
+
+
+def _cache_dir() -> str:
+    """The first writable of: $NUMBA_CACHE_DIR, the package's __pycache__, the user's cache
+    directory, the temporary directory — each with kernels-<source hash>; "" if none is."""
+    here = Path(__file__).parent
+    digest = hashlib.sha256(b"".join((here / f"{name}.py").read_bytes() for name in KERNEL_MODULES)).hexdigest()
+    user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "armctl"
+    roots = [Path(numba.config.CACHE_DIR)] if numba.config.CACHE_DIR else []
+    for root in (*roots, here / "__pycache__", user_cache, Path(tempfile.gettempdir()) / "armctl"):
+        path = root / f"kernels-{digest[:16]}"
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(path, os.W_OK):
+            return str(path)
+    return ""
+
+
+CACHE_DIR = _cache_dir()
 
 
 def kernel(function):
-    """`function` compiled with numba: cached, division by zero giving inf/NaN as numpy does."""
-    return numba.njit(cache=True, error_model="numpy")(function)
+    """`function` compiled with numba on first call: cached in CACHE_DIR, division by zero
+    giving inf/NaN as numpy does."""
+    if not CACHE_DIR:
+        return numba.njit(cache=False, error_model="numpy")(function)
+    others = numba.config.CACHE_DIR
+    numba.config.CACHE_DIR = CACHE_DIR  # where this kernel's cache lives, chosen now; others' are theirs
+    try:
+        return numba.njit(cache=True, error_model="numpy")(function)
+    finally:
+        numba.config.CACHE_DIR = others
+
+
+def cache_is_cold() -> bool:
+    """True when no kernel has been compiled into CACHE_DIR yet (the first run of an install)."""
+    return not CACHE_DIR or not any(Path(CACHE_DIR).rglob("*.nbi"))
+
+
+def announce_first_compile() -> None:
+    """Say on stderr, before the first run of an install compiles the kernels, why it pauses."""
+    if cache_is_cold():
+        print("armctl: compiling the kinematics kernels (once per install, about half a minute)",
+              file=sys.stderr, flush=True)

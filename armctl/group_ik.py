@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from armctl.branch_choice import choose, hold_first, relabel, unwrap
+from armctl.branch_choice import choose, hold_first, outside_limits, relabel, unwrap
 from armctl.compiled import kernel
 from armctl.errors import PlanningError
 from armctl.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, length, qmul,
@@ -148,7 +148,8 @@ def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointin
     """Joint angles (M, N, k) [rad], residual (M, N) [rad] and singular flags (M, N) of a group
     with axes (k, 3) for local targets q (M, N, 4) (any length: normalised here), M paths of N
     samples, each continuing from previous (M, n)[:, first:first + k] within [lower, upper]
-    (n,)[first:first + k]; and False instead of solving if some q is zero or not finite.
+    (n,)[first:first + k]; whether every q was a rotation (False, unsolved: some q is zero or not
+    finite), how many samples were singular and whether all the angles are within the limits.
 
     link (3,): an S2 group's pointing direction. pointing_only: only where q turns it counts
     (both branches point it; residual = asked vs reached direction). Otherwise an S2 path keeps
@@ -161,17 +162,17 @@ def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointin
     a1, a2, a3, d = row3(axes, 0), row3(axes, min(1, k - 1)), row3(axes, k - 1), vec3(link)
     low, high = lower[first:first + k], upper[first:first + k]
     angles = np.empty((rows, samples, k))
-    residual = np.empty((rows, samples))  # np.zeros would keep callers passing kernels from caching
-    residual[:] = 0.0
+    residual = np.zeros((rows, samples))
     singular = np.empty((rows, samples), np.bool_)
     targets = np.empty((samples, 4))
     candidates = np.empty((samples, labels, k))
+    held, within = 0, True
     for m in range(rows):
         start = previous[m, first:first + k]
         for n in range(samples):
             qn, valid = unit4((q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3]))
             if not valid:
-                return angles, residual, singular, False
+                return angles, residual, singular, False, 0, False
             targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3] = qn
             lock = np.inf
             if k == 1:
@@ -207,13 +208,16 @@ def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointin
         unwrap(candidates, start, low, high)
         angles[m] = candidates[:, choose(candidates, start, low, high)]
         for n in range(samples):
+            held += singular[m, n]
+            within = within and not outside_limits(angles[m, n], low, high)
+        for n in range(samples):
             qn = (targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3])
             if pointing_only:  # exact for perpendicular axes; measured, for any axes
                 asked, reached = rotate(qn, d), rotate(chain(axes, angles[m, n], 0, k), d)
                 residual[m, n] = math.atan2(length(cross(asked, reached)), dot(asked, reached))
             elif (k == 2 and path) or singular[m, n]:  # the roll a path cannot make; what held samples reach
                 residual[m, n] = quat_angle(qn, chain(axes, angles[m, n], 0, k))
-    return angles, residual, singular, True
+    return angles, residual, singular, True, held, within
 
 
 @kernel

@@ -233,7 +233,7 @@ class Arm:
         start = np.ascontiguousarray(previous.reshape(rows, self.n))
         angles = np.empty((rows, steps, self.n))
         angles[:] = start[:, None]
-        residual, singular = {}, {}
+        residual, singular, within = {}, {}, True
         for name, group in self.groups.items():
             if name not in targets:
                 continue
@@ -243,15 +243,17 @@ class Arm:
                 q = rotation.from_two_vectors(group.pointing, q)
             if frame == "world":
                 q = rotation.relative(self.link_orientation(angles, group.parent), q, "local")
-            solved, gap, locked = self._solve_group(group, q, start, gimbal_tolerance, pointing_only, targets[name])
+            solved, gap, locked, held, inside = self._solve_group(group, q, start, gimbal_tolerance, pointing_only,
+                                                                  targets[name])
             angles[..., group.slice] = solved
             residual[name] = gap.reshape(shape)
             singular[name] = locked.reshape(shape)
-            if locked.any():
+            within = within and inside
+            if held:
                 log.debug("group %s: %d sample(s) within %g rad of a singularity, first angle held",
-                          name, int(locked.sum()), gimbal_tolerance)
+                          name, held, gimbal_tolerance)
         angles = angles.reshape(shape + (self.n,))
-        if check_limits:
+        if check_limits and not (within and len(targets) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
         return IKSolution(angles, residual, singular)
 
@@ -288,19 +290,20 @@ class Arm:
         return target
 
     def _solve_group(self, group: Group, q: np.ndarray, previous: np.ndarray, tolerance: float,
-                     pointing_only: bool, asked: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Joint angles (M, N, k), residual (M, N) [rad] and singular flags (M, N) of one group
-        for local q (M, N, 4), each of the M paths continuing from previous (M, n)."""
+                     pointing_only: bool, asked: np.ndarray) -> tuple:
+        """Joint angles (M, N, k), residual (M, N) [rad], singular flags (M, N), how many are
+        singular and whether all are within the limits, of one group for local q (M, N, 4), each
+        of the M paths continuing from previous (M, n)."""
         if self._problems[group.name]:
             raise PlanningError(self._problems[group.name])
         link = group.pointing if group.pointing is not None else self.axes[0]
-        solved, gap, locked, valid = solve_group(group.axes, link, np.ascontiguousarray(q), previous,
+        solved, gap, locked, valid, held, within = solve_group(group.axes, link, np.ascontiguousarray(q), previous,
                                                  group.joint_indices[0], self.lower, self.upper, tolerance,
                                                  pointing_only)
         if not valid:
             rotation.normalize(asked)  # raises, naming what is wrong with the target
             raise QuaternionError(f"{group.name}: a target quaternion is zero or not finite")
-        return solved, gap, locked
+        return solved, gap, locked, held, within
 
     def check_limits(self, angles) -> None:
         """JointLimitError for the first joint angle (..., n) [rad] outside its limits."""

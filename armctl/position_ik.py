@@ -208,7 +208,14 @@ def _wrist_solve(context, value):
     return angles, hit, miss(bounds, distance)
 
 
-_search_wrist = searcher(_wrist_solve)
+@kernel
+def _wrist_bound(context, value):
+    """Every candidate with the first wrist joint at `value` is at least this far from `previous`."""
+    previous, e = context[9], context[7]
+    return (value - previous[e + 1]) ** 2
+
+
+_search_wrist = searcher(_wrist_solve, _wrist_bound)
 
 
 @kernel
@@ -320,7 +327,17 @@ def _planar_solve(context, tool_pitch):
     return candidates[nearest(candidates[:count], previous, lower, upper, reached[:count])].copy(), True, shortest
 
 
-_search_pitch = searcher(_planar_solve)
+@kernel
+def _pitch_bound(context, tool_pitch):
+    """Every candidate for a tool pitch is at least this far from `previous`: its three pitch
+    angles add up to the tool pitch (+ 2πk), so by Cauchy–Schwarz Σ Δ² >= (wrapped Δ sum)² / 3."""
+    previous, wrist_target = context[7], context[8]
+    if wrist_target:  # the hand is held: no bound
+        return 0.0
+    return wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
+
+
+_search_pitch = searcher(_planar_solve, _pitch_bound)
 
 
 @kernel

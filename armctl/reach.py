@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from armctl.branch_choice import into_limits, nearest, outside_limits
+from armctl.branch_choice import candidate_cost, into_limits, outside_limits
 from armctl.compiled import kernel
 from armctl.errors import UnreachableError
 from armctl.scalar_ops import cross, dot, scale, sub, wrap
@@ -84,9 +84,17 @@ ZOOM_CENTRES = 4  # how many of those values
 ZOOM_POINTS = 21  # values tried across ± one spacing around each
 
 
-def searcher(solve):
+@kernel
+def _no_bound(context, value):
+    return 0.0
+
+
+def searcher(solve, bound=_no_bound):
     """A compiled `search` for the free parameter that the kernel solve(context, value) solves with:
-    it gives (angles (n,), reached, miss [m]) for one value [rad]. (A kernel taking `solve` as
+    it gives (angles (n,), reached, miss [m]) for one value [rad]. bound(context, value), if
+    given, is a lower bound of the squared distance from `previous` of any valid candidate that
+    value gives: values are tried in increasing bound, and once one is valid, those whose bound
+    exceeds the best so far are skipped (the result is the same). (A kernel taking `solve` as
     an argument could not be cached on disk; one made per `solve` can.)"""
 
     @kernel
@@ -103,24 +111,33 @@ def searcher(solve):
             return angles, reached
         n = angles.shape[0]
         best, hit_any = angles.copy(), reached
+        for j in range(n):
+            best[j] = into_limits(best[j], lower[j], upper[j])
+        best_cost = candidate_cost(best, previous, lower, upper, reached)
         trial = values
         spacing = abs(values[1] - values[0]) if len(values) > 1 else -1.0
         window = np.linspace(-1.0, 1.0, ZOOM_POINTS)
+        tried = np.empty(n)
         for zoom in range(zoom_rounds + 1):
             count = len(trial)
-            tried, hits, excess = np.empty((count + 1, n)), np.empty(count + 1, np.bool_), np.empty(count)
-            tried[0], hits[0] = best, hit_any
+            excess, bounds = np.empty(count), np.empty(count)
             for g in range(count):
+                bounds[g] = bound(context, trial[g])
+            for g in np.argsort(bounds, kind="mergesort"):
+                if best_cost < 1e6 and bounds[g] >= best_cost:  # a valid best no later value can beat
+                    excess[g] = np.inf
+                    continue
                 solved, hit, short = solve(context, trial[g])
                 total = 0.0
                 for j in range(n):  # how far the try is from working: past the limits [rad]; out of reach weighs more
-                    tried[g + 1, j] = into_limits(solved[j], lower[j], upper[j])
-                    total += max(lower[j] - tried[g + 1, j], 0.0) + max(tried[g + 1, j] - upper[j], 0.0)
-                hits[g + 1] = hit
-                hit_any = hit_any or hit
+                    tried[j] = into_limits(solved[j], lower[j], upper[j])
+                    total += max(lower[j] - tried[j], 0.0) + max(tried[j] - upper[j], 0.0)
                 excess[g] = total + (0.0 if hit else 10.0) + 100.0 * short
-            best = tried[nearest(tried, previous, lower, upper, hits)].copy()
-            if zoom == zoom_rounds or spacing < 0.0 or (hit_any and not outside_limits(best, lower, upper)):
+                hit_any = hit_any or hit
+                cost = candidate_cost(tried, previous, lower, upper, hit)
+                if cost < best_cost:
+                    best[:], best_cost = tried, cost
+            if zoom == zoom_rounds or spacing < 0.0 or best_cost < 1e6:
                 break
             centres = trial[np.argsort(excess, kind="mergesort")[:ZOOM_CENTRES]]
             trial = np.empty(ZOOM_POINTS * len(centres))

@@ -6,6 +6,7 @@ import logging
 import sys
 from pathlib import Path
 
+from armctl.compiled import announce_first_compile
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import WaypointFile, load_waypoints
 from armctl.resources import data_dir
@@ -39,7 +40,9 @@ def load_job(waypoints: str, arm_override: str | None):
     if arm_name is None:
         raise ConfigError(ConfigProblem(str(job.path), None, "arm",
                                         "the file names no arm; add `arm: <file or preset>` or pass --arm"))
-    return job, load_arm(find_arm(arm_name))
+    spec = load_arm(find_arm(arm_name))
+    announce_first_compile()  # planning is next: say why a fresh install pauses
+    return job, spec
 
 
 def setup_logging(verbose: bool = False) -> None:

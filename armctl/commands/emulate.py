@@ -112,18 +112,15 @@ def run(args: argparse.Namespace) -> int:
 
         backend = MujocoBackend(arm)
 
-    stop = threading.Event()
-    previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = threading.Event()  # SIGTERM and Ctrl-C stop it cleanly from here on, whenever they come
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
     bus = VirtualBus(arm, backend=backend, faults=faults, overload_time=args.overload_time)
     try:
         bus.start()
         print(bus.port, flush=True)
         print(f"serving {len(arm.joints)} servos of {arm.name} "
               f"({'ideal profiles' if args.ideal else 'MuJoCo'}); Ctrl-C to stop", file=sys.stderr, flush=True)
-        try:
-            while not stop.wait(0.2) and bus.serving:
-                pass
-        except KeyboardInterrupt:
+        while not stop.wait(0.2) and bus.serving:
             pass
         if bus.failure is not None:
             print(f"armctl emulate: the bus stopped: {bus.failure}", file=sys.stderr)
@@ -133,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     finally:
         bus.stop()
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if args.stats is not None:
             args.stats.write_text(json.dumps(bus.stats(), indent=2, sort_keys=True) + "\n")
     return 0
