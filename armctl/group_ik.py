@@ -25,7 +25,7 @@ from armctl.branch_choice import choose, hold_first, outside_limits, relabel, un
 from armctl.compiled import kernel
 from armctl.errors import PlanningError
 from armctl.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, length, qmul,
-                               quat_angle, rotate, row3, unit4, vec3, wrap)
+                               quat_angle, rotate, row3, unit3, unit4, vec3, wrap)
 
 PERPENDICULAR_TOLERANCE = 1e-9  # |cos| between axes that counts as perpendicular
 PARALLEL_TOLERANCE = 1e-9  # |sin| between axes that counts as parallel
@@ -100,16 +100,15 @@ def third_angle(q, a1, a2, a3, theta1, theta2):
 
 
 @kernel
-def pointing(q, a1, a2, d):
-    """Both (θ1, θ2) that turn the unit link direction d to where q turns it (Paden–Kahan 2), and
-    the angle [rad] between that target direction and the first axis or its opposite (θ1 is free
-    there). A target the axes cannot reach exactly (only when they are not perpendicular) gets
-    the nearest reachable direction.
+def pointing(t, a1, a2, d):
+    """Both (θ1, θ2) that turn the unit link direction d to the unit target direction t
+    (Paden–Kahan 2), and the angle [rad] between t and the first axis or its opposite (θ1 is
+    free there). A target the axes cannot reach exactly (only when they are not perpendicular)
+    gets the nearest reachable direction.
 
     The intermediate direction z = R(a2, θ2) d = α a1 + β a2 ± γ (a1×a2) keeps a1·z = a1·t and
-    a2·z = a2·d (t the target direction); θ2 turns d into z about a2, θ1 turns z into t about a1.
+    a2·z = a2·d; θ2 turns d into z about a2, θ1 turns z into t about a1.
     """
-    t = rotate(q, d)
     k, along2, t1 = dot(a1, a2), dot(a2, d), dot(a1, t)
     normal = cross(a1, a2)
     alpha = (t1 - k * along2) / (1.0 - k * k)
@@ -143,20 +142,23 @@ def twist(q, axis):
 
 # -- a whole group, over paths -----------------------------------------------------------------
 
-@kernel
-def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointing_only):
-    """Joint angles (M, N, k) [rad], residual (M, N) [rad] and singular flags (M, N) of a group
-    with axes (k, 3) for local targets q (M, N, 4) (any length: normalised here), M paths of N
-    samples, each continuing from previous (M, n)[:, first:first + k] within [lower, upper]
-    (n,)[first:first + k]; whether every q was a rotation (False, unsolved: some q is zero or not
-    finite), how many samples were singular and whether all the angles are within the limits.
+ORIENTATION, DIRECTION = 1, 2  # what a group's target is (0: none given)
 
-    link (3,): an S2 group's pointing direction. pointing_only: only where q turns it counts
-    (both branches point it; residual = asked vs reached direction). Otherwise an S2 path keeps
-    its branch (residual: the roll it cannot make) and a lone S2 sample takes the branch nearest
-    q. Within `tolerance` [rad] of a singularity the first angle is held.
+
+@kernel
+def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, pointing_only):
+    """Joint angles (M, N, k) [rad], residual (M, N) [rad] and singular flags (M, N) of a group
+    with axes (k, 3), M paths of N samples each continuing from previous (M, n)[:, first:first + k]
+    within [lower, upper] (n,)[first:first + k]; whether every target was usable (False, unsolved:
+    zero or not finite), how many samples were singular and whether all angles are within limits.
+
+    targets (M, N, 4): rotations in the group's parent link frame, any length (normalised here);
+    `pointing_only` (S2): directions of the link `link` (3,) in [..., :3] instead, where both
+    branches point it (residual = asked vs reached direction). Given orientations, an S2 path
+    keeps its branch (residual: the roll it cannot make) and a lone S2 sample takes the branch
+    nearest the orientation. Within `tolerance` [rad] of a singularity the first angle is held.
     """
-    rows, samples, k = q.shape[0], q.shape[1], axes.shape[0]
+    rows, samples, k = targets.shape[0], targets.shape[1], axes.shape[0]
     path = samples > 1
     labels = 1 if k == 1 or (k == 2 and not pointing_only and not path) else 2
     a1, a2, a3, d = row3(axes, 0), row3(axes, min(1, k - 1)), row3(axes, k - 1), vec3(link)
@@ -164,21 +166,26 @@ def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointin
     angles = np.empty((rows, samples, k))
     residual = np.zeros((rows, samples))
     singular = np.empty((rows, samples), np.bool_)
-    targets = np.empty((samples, 4))
+    unit_targets = np.empty((samples, 4))
     candidates = np.empty((samples, labels, k))
     held, within = 0, True
     for m in range(rows):
         start = previous[m, first:first + k]
         for n in range(samples):
-            qn, valid = unit4((q[m, n, 0], q[m, n, 1], q[m, n, 2], q[m, n, 3]))
+            if pointing_only:
+                t, valid = unit3((targets[m, n, 0], targets[m, n, 1], targets[m, n, 2]))
+                qn = (0.0, t[0], t[1], t[2])  # only the direction is kept
+            else:
+                qn, valid = unit4((targets[m, n, 0], targets[m, n, 1], targets[m, n, 2], targets[m, n, 3]))
             if not valid:
                 return angles, residual, singular, False, 0, False
-            targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3] = qn
+            unit_targets[n, 0], unit_targets[n, 1], unit_targets[n, 2], unit_targets[n, 3] = qn
             lock = np.inf
             if k == 1:
                 candidates[n, 0, 0], residual[m, n] = twist(qn, a1)
             elif k == 2:
-                branch1, branch2, lock = pointing(qn, a1, a2, d)
+                t = (qn[1], qn[2], qn[3]) if pointing_only else rotate(qn, d)
+                branch1, branch2, lock = pointing(t, a1, a2, d)
                 if labels == 2:
                     candidates[n, 0, 0], candidates[n, 0, 1] = branch1
                     candidates[n, 1, 0], candidates[n, 1, 1] = branch2
@@ -197,27 +204,73 @@ def solve_group(axes, link, q, previous, first, lower, upper, tolerance, pointin
         if singular[m].any():
             hold_first(candidates, singular[m], start[0])
             for n in range(samples):  # the first angle held: the dependent one takes the rest
-                if singular[m, n]:
-                    qn = (targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3])
+                if singular[m, n] and not pointing_only:
+                    qn = (unit_targets[n, 0], unit_targets[n, 1], unit_targets[n, 2], unit_targets[n, 3])
                     for b in range(labels):
                         if k == 3:
                             candidates[n, b, 2] = third_angle(qn, a1, a2, a3, candidates[n, b, 0],
                                                               candidates[n, b, 1])
-                        elif k == 2 and not pointing_only:  # along axis 1 it only rolls: from q
+                        elif k == 2:  # along axis 1 it only rolls: from q
                             candidates[n, b, 0] = first_of_pair(qn, a1, a2, candidates[n, b, 1])
         unwrap(candidates, start, low, high)
         angles[m] = candidates[:, choose(candidates, start, low, high)]
         for n in range(samples):
             held += singular[m, n]
             within = within and not outside_limits(angles[m, n], low, high)
-        for n in range(samples):
-            qn = (targets[n, 0], targets[n, 1], targets[n, 2], targets[n, 3])
+            qn = (unit_targets[n, 0], unit_targets[n, 1], unit_targets[n, 2], unit_targets[n, 3])
             if pointing_only:  # exact for perpendicular axes; measured, for any axes
-                asked, reached = rotate(qn, d), rotate(chain(axes, angles[m, n], 0, k), d)
+                asked, reached = (qn[1], qn[2], qn[3]), rotate(chain(axes, angles[m, n], 0, k), d)
                 residual[m, n] = math.atan2(length(cross(asked, reached)), dot(asked, reached))
             elif (k == 2 and path) or singular[m, n]:  # the roll a path cannot make; what held samples reach
                 residual[m, n] = quat_angle(qn, chain(axes, angles[m, n], 0, k))
     return angles, residual, singular, True, held, within
+
+
+@kernel
+def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous, world, tolerance):
+    """Every group of an arm with joint axes (n, 3) and limits [lower, upper] (n,), in chain
+    order: joint angles (M, N, n) [rad], residual and singular flags (G, M, N), singular counts
+    (G,), the first group whose target is zero or not finite (-1: none) and whether every angle
+    is within the limits.
+
+    Group g has joints firsts[g] .. firsts[g] + sizes[g] - 1 and link direction links[g] (3,);
+    kinds[g]: 0 (not given: its joints keep `previous`), ORIENTATION (targets[g] (M, N, 4)
+    rotations) or DIRECTION (S2: [..., :3] directions). Targets are in the group's parent link
+    frame, or with `world` in the world frame (the parent link's orientation comes from the
+    groups before, sample by sample: the seed's local relative rotation q_parent⁻¹ q). M paths
+    of N samples continue from previous (M, n); see `solve_group`.
+    """
+    groups, rows, samples, n = firsts.shape[0], targets.shape[1], targets.shape[2], axes.shape[0]
+    angles = np.empty((rows, samples, n))
+    for m in range(rows):
+        for s in range(samples):
+            angles[m, s] = previous[m]
+    residual, singular = np.zeros((groups, rows, samples)), np.zeros((groups, rows, samples), np.bool_)
+    held, within = np.zeros(groups, np.int64), True
+    local = np.empty((rows, samples, 4))
+    for g in range(groups):
+        if kinds[g] == 0:
+            continue
+        first, k, direction = firsts[g], sizes[g], kinds[g] == DIRECTION
+        for m in range(rows):
+            for s in range(samples):
+                if world and first > 0:  # into the parent link's frame
+                    parent = conj(chain(axes, angles[m, s], 0, first))
+                    if direction:
+                        t = rotate(parent, (targets[g, m, s, 0], targets[g, m, s, 1], targets[g, m, s, 2]))
+                        local[m, s, 0], local[m, s, 1], local[m, s, 2] = t
+                    else:
+                        local[m, s, 0], local[m, s, 1], local[m, s, 2], local[m, s, 3] = qmul(
+                            parent, (targets[g, m, s, 0], targets[g, m, s, 1], targets[g, m, s, 2], targets[g, m, s, 3]))
+                else:
+                    local[m, s] = targets[g, m, s]
+        solved, residual[g], singular[g], valid, held[g], inside = solve_group(
+            axes[first:first + k], links[g], local, previous, first, lower, upper, tolerance, direction)
+        if not valid:
+            return angles, residual, singular, held, g, False
+        angles[:, :, first:first + k] = solved
+        within = within and inside
+    return angles, residual, singular, held, -1, within
 
 
 @kernel

@@ -31,7 +31,7 @@ from armctl import rotation
 from armctl.chain import chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec, find_arm, load_arm
 from armctl.errors import InputError, JointLimitError, PlanningError, QuaternionError, ShapeError
-from armctl.group_ik import check_davenport_axes, check_pointing, default_pointing, solve_group
+from armctl.group_ik import DIRECTION, ORIENTATION, check_davenport_axes, check_pointing, default_pointing, solve_arm
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +152,12 @@ class Arm:
         self.servo_directions = np.array([j.servo.direction for j in spec.joints])
         self._problems = {name: _solver_problem(group) for name, group in self.groups.items()}
         self._rest = np.zeros(self.n)  # the default `previous` (never written: copied into results)
+        # the group table of `solve_arm`
+        self._group_names = list(self.groups)
+        self._index = {name: g for g, name in enumerate(self.groups)}
+        self._firsts = np.array([g.joint_indices[0] for g in self.groups.values()], np.int64)
+        self._sizes = np.array([len(g.joint_indices) for g in self.groups.values()], np.int64)
+        self._links = np.array([g.pointing if g.pointing is not None else g.axes[0] for g in self.groups.values()])
 
     @classmethod
     def from_config(cls, spec_or_path: ArmSpec | str | Path) -> Arm:
@@ -219,7 +225,7 @@ class Arm:
         angle is held (`singular`). JointLimitError (check_limits) names joint, angle, limit.
         """
         _check_frame(frame)
-        shape, targets = self._orientations(orientations, normalized=frame == "world")
+        shape, targets = self._orientations(orientations)
         rows_shape = shape[:-1] if sequence and shape else shape
         steps = shape[-1] if sequence and shape else 1
         previous = self._rest if previous is None else self._angles(previous, "previous")
@@ -230,36 +236,34 @@ class Arm:
                 raise ShapeError(f"previous: shape {previous.shape} does not broadcast to "
                                  f"{rows_shape + (self.n,)} for orientations of shape {shape + (4,)}") from None
         rows = math.prod(rows_shape)
-        start = np.ascontiguousarray(previous.reshape(rows, self.n))
-        angles = np.empty((rows, steps, self.n))
-        angles[:] = start[:, None]
-        residual, singular, within = {}, {}, True
-        for name, group in self.groups.items():
-            if name not in targets:
-                continue
-            pointing_only = targets[name].shape[-1] == 3
-            q = targets[name].reshape(rows, steps, targets[name].shape[-1])
-            if pointing_only:
-                q = rotation.from_two_vectors(group.pointing, q)
-            if frame == "world":
-                q = rotation.relative(self.link_orientation(angles, group.parent), q, "local")
-            solved, gap, locked, held, inside = self._solve_group(group, q, start, gimbal_tolerance, pointing_only,
-                                                                  targets[name])
-            angles[..., group.slice] = solved
-            residual[name] = gap.reshape(shape)
-            singular[name] = locked.reshape(shape)
-            within = within and inside
-            if held:
+        packed = np.empty((len(self.groups), rows, steps, 4))
+        kinds = np.zeros(len(self.groups), np.int64)
+        for g, name in enumerate(self.groups):
+            if name in targets:
+                target = targets[name]
+                packed[g, ..., :target.shape[-1]] = target.reshape(rows, steps, target.shape[-1])
+                kinds[g] = DIRECTION if target.shape[-1] == 3 else ORIENTATION
+        angles, residual, singular, held, bad, within = solve_arm(
+            self.axes, self.lower, self.upper, self._firsts, self._sizes, self._links, kinds, packed,
+            np.ascontiguousarray(previous.reshape(rows, self.n)), frame == "world", gimbal_tolerance)
+        if bad >= 0:
+            name = self._group_names[bad]
+            self._target(name, targets[name], normalized=True)  # raises, naming what is wrong with it
+            raise QuaternionError(f"{name}: a target is zero or not finite")
+        names = [name for name in self.groups if name in targets]
+        for g, name in enumerate(self.groups):
+            if held[g]:
                 log.debug("group %s: %d sample(s) within %g rad of a singularity, first angle held",
-                          name, held, gimbal_tolerance)
+                          name, held[g], gimbal_tolerance)
         angles = angles.reshape(shape + (self.n,))
-        if check_limits and not (within and len(targets) == len(self.groups)):  # else the solver checked
+        if check_limits and not (within and len(names) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
-        return IKSolution(angles, residual, singular)
+        return IKSolution(angles, {name: residual[self._index[name]].reshape(shape) for name in names},
+                          {name: singular[self._index[name]].reshape(shape) for name in names})
 
-    def _orientations(self, orientations, normalized: bool) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
-        """(leading shape, {group: targets}): quaternions (..., 4) as given (the solver normalises
-        them) or, `normalized`, unit; for S2 groups also unit directions (..., 3)."""
+    def _orientations(self, orientations) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
+        """(leading shape, {group: targets}): quaternions (..., 4), for S2 groups also directions
+        (..., 3), as given (the solver normalises them and reports unusable ones)."""
         if not isinstance(orientations, Mapping):
             raise InputError(f"orientations: expected a mapping {{group: quaternions}}, "
                              f"got {type(orientations).__name__}")
@@ -267,7 +271,14 @@ class Arm:
         if unknown:
             raise PlanningError(f"arm {self.name} has no group {unknown[0]!r}; it has: "
                                 f"{', '.join(self.groups)}")
-        targets = {name: self._target(name, q, normalized) for name, q in orientations.items()}
+        targets = {}
+        for name, target in orientations.items():
+            if self._problems[name]:
+                raise PlanningError(self._problems[name])
+            target = np.asarray(target, dtype=float)
+            direction = self.groups[name].kind == "S2" and target.ndim and target.shape[-1] == 3
+            targets[name] = target if direction or (target.ndim and target.shape[-1] == 4) else \
+                self._target(name, target)  # raises: not a quaternion's shape
         shapes = {name: q.shape[:-1] for name, q in targets.items()}
         if len(set(shapes.values())) > 1:
             listed = ", ".join(f"{name} {s + (4,)}" for name, s in shapes.items())
@@ -275,8 +286,8 @@ class Arm:
         return (next(iter(shapes.values())) if shapes else ()), targets
 
     def _target(self, name: str, target, normalized: bool = True) -> np.ndarray:
-        """A group's target: quaternions (..., 4) (unit if `normalized`; else as given, checked
-        by the solver), or for an S2 group unit directions (..., 3)."""
+        """A group's target checked in numpy, for its error: unit quaternions (..., 4), or for an S2
+        group unit directions (..., 3)."""
         target = np.asarray(target, dtype=float)
         if self.groups[name].kind == "S2" and target.ndim and target.shape[-1] == 3:
             if not np.isfinite(target).all():
@@ -285,25 +296,7 @@ class Arm:
             if (length == 0).any():
                 raise InputError(f"{name}: a zero vector is not a direction")
             return target / length
-        if normalized or target.ndim == 0 or target.shape[-1] != 4:
-            return rotation.normalize(target)  # or its error
-        return target
-
-    def _solve_group(self, group: Group, q: np.ndarray, previous: np.ndarray, tolerance: float,
-                     pointing_only: bool, asked: np.ndarray) -> tuple:
-        """Joint angles (M, N, k), residual (M, N) [rad], singular flags (M, N), how many are
-        singular and whether all are within the limits, of one group for local q (M, N, 4), each
-        of the M paths continuing from previous (M, n)."""
-        if self._problems[group.name]:
-            raise PlanningError(self._problems[group.name])
-        link = group.pointing if group.pointing is not None else self.axes[0]
-        solved, gap, locked, valid, held, within = solve_group(group.axes, link, np.ascontiguousarray(q), previous,
-                                                 group.joint_indices[0], self.lower, self.upper, tolerance,
-                                                 pointing_only)
-        if not valid:
-            rotation.normalize(asked)  # raises, naming what is wrong with the target
-            raise QuaternionError(f"{group.name}: a target quaternion is zero or not finite")
-        return solved, gap, locked, held, within
+        return rotation.normalize(target)
 
     def check_limits(self, angles) -> None:
         """JointLimitError for the first joint angle (..., n) [rad] outside its limits."""

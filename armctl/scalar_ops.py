@@ -158,6 +158,18 @@ def from_frames(a, b):
 
 
 @kernel
+def unit3(v):
+    """v scaled to unit length and True, or v and False where it is zero or not finite."""
+    for i in range(3):
+        if not math.isfinite(v[i]):
+            return v, False
+    s = max(abs(v[0]), abs(v[1]), abs(v[2]))
+    if s == 0.0:
+        return v, False
+    return unit((v[0] / s, v[1] / s, v[2] / s)), True
+
+
+@kernel
 def unit4(q):
     """q scaled to unit length and True, or q and False where it is zero or not finite
     (scaled by its largest component first, so no finite quaternion over- or underflows)."""

@@ -190,18 +190,26 @@ def main(argv=None) -> int:
         rows.append(row)
     import ikpy
 
-    met = all(r["position_armctl"]["us_per_solve"] <= SINGLE_TARGET * 1e6
-              and r["position_armctl"]["success_rate"] == 1.0
-              and r["orientation_batch"]["samples_per_s"] >= BATCH_TARGET for r in rows)
+    single = SINGLE_TARGET * 1e6
+    met = {  # each target on every preset
+        "success 100% from a random start": all(r["position_armctl"]["success_rate"] == 1.0 for r in rows),
+        f"orientation single solve <= {single:g} µs": all(r["orientation_single"]["us_per_solve"] <= single
+                                                         for r in rows),
+        f"position single solve, near start, <= {single:g} µs": all(
+            r["position_armctl_near_start"]["us_per_solve"] <= single for r in rows),
+        f"position single solve, random start, <= {single:g} µs": all(
+            r["position_armctl"]["us_per_solve"] <= single for r in rows),
+        f"batched path >= {BATCH_TARGET:,} samples/s": all(r["orientation_batch"]["samples_per_s"] >= BATCH_TARGET
+                                                          for r in rows)}
     _print(rows)
-    print(f"targets: <= {SINGLE_TARGET * 1e6:g} µs per single solve, >= {BATCH_TARGET:,} samples/s batched, "
-          f"100% success (error <= {SUCCESS:g} m, within limits): {'met' if met else 'MISSED'}; "
-          f"load average {[round(x, 2) for x in os.getloadavg()]}")
+    for target, ok in met.items():
+        print(f"target {target}: {'met' if ok else 'MISSED'}")
+    print(f"(success: error <= {SUCCESS:g} m and within limits; load average {[round(x, 2) for x in os.getloadavg()]})")
     path = write_results("ik_speed", rows, quick=args.quick, targets=args.targets, success_error_m=SUCCESS,
-                         single_target_us=SINGLE_TARGET * 1e6, batch_target_samples_per_s=BATCH_TARGET,
+                         single_target_us=single, batch_target_samples_per_s=BATCH_TARGET,
                          ikpy=ikpy.__version__, load_average=list(os.getloadavg()), targets_met=met)
     print(f"wrote {path}")
-    return 0 if met else 1
+    return 0 if all(met.values()) else 1
 
 
 if __name__ == "__main__":
