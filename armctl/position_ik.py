@@ -210,9 +210,10 @@ def _wrist_solve(context, value):
 
 @kernel
 def _wrist_bound(context, value):
-    """Every candidate with the first wrist joint at `value` is at least this far from `previous`."""
+    """Every candidate with the first wrist joint at `value` (or a 2π copy) is at least this far from
+    `previous`."""
     previous, e = context[9], context[7]
-    return (value - previous[e + 1]) ** 2
+    return wrap(value - previous[e + 1]) ** 2
 
 
 _search_wrist = searcher(_wrist_solve, _wrist_bound)
