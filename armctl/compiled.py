@@ -58,13 +58,14 @@ def kernel(function):
         numba.config.CACHE_DIR = others
 
 
-def cache_is_cold() -> bool:
-    """True when no kernel has been compiled into CACHE_DIR yet (the first run of an install)."""
-    return not CACHE_DIR or not any(Path(CACHE_DIR).rglob("*.nbi"))
+def compiled_yet(*kernels: str) -> bool:
+    """True when every named kernel ("group_ik.solve_arm") has a compiled copy in CACHE_DIR."""
+    return bool(CACHE_DIR) and all(any(Path(CACHE_DIR).rglob(f"{name}-*.nbi")) for name in kernels)
 
 
-def announce_first_compile() -> None:
-    """Say on stderr, before the first run of an install compiles the kernels, why it pauses."""
-    if cache_is_cold():
-        print("armctl: compiling the kinematics kernels (once per install, about half a minute)",
+def announce_first_compile(*kernels: str) -> None:
+    """Say on stderr, before a run compiles the named kernels (the first run of an install that
+    uses them), why it pauses."""
+    if not compiled_yet(*kernels):
+        print("armctl: compiling the kinematics kernels (once per install, up to half a minute)",
               file=sys.stderr, flush=True)

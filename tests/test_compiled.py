@@ -69,11 +69,30 @@ def test_the_kernel_cache_is_named_by_every_kernel_module(tmp_path, monkeypatch,
     assert Path(compiled.CACHE_DIR).name == f"kernels-{digest[:16]}"
     kernel_files = {p.stem for p in package.glob("*.py") if "@kernel" in p.read_text()}
     assert kernel_files <= set(compiled.KERNEL_MODULES)  # every module with kernels is hashed
-    # the first run of an install says why it pauses; later ones do not
+    # the first run of an install that needs a kernel says why it pauses; later ones do not
     monkeypatch.setattr(compiled, "CACHE_DIR", str(tmp_path))
-    compiled.announce_first_compile()
+    compiled.announce_first_compile("group_ik.solve_arm")
     assert "compiling the kinematics kernels" in capsys.readouterr().err
     (tmp_path / "a").mkdir()
-    (tmp_path / "a" / "group_ik.solve_group-1.py311.nbi").write_bytes(b"")
-    compiled.announce_first_compile()
+    (tmp_path / "a" / "group_ik.solve_arm-229.py311.nbi").write_bytes(b"")
+    compiled.announce_first_compile("group_ik.solve_arm")
     assert capsys.readouterr().err == ""
+    compiled.announce_first_compile("group_ik.solve_arm", "position_ik._planar_all")
+    assert "compiling" in capsys.readouterr().err
+
+
+def test_the_cli_names_the_kernels_a_job_needs():
+    from armctl.commands.common import _kernels_for, load_job
+
+    wave, pick = load_job("wave", None), load_job("pick-and-place", None)
+    omx = load_job("openmanipulator-x", None)
+    assert _kernels_for(*wave) == ("group_ik.solve_arm", "chain._poses")
+    assert _kernels_for(*pick)[-1] == "position_ik._spherical_all"
+    assert _kernels_for(*omx)[-1] == "position_ik._planar_all"
+    assert all(compiled_kernel_exists(name) for job in (wave, pick, omx) for name in _kernels_for(*job))
+
+
+def compiled_kernel_exists(name: str) -> bool:
+    """A kernel of that dotted name is defined (so the index files the notice looks for can exist)."""
+    module, function = name.split(".")
+    return hasattr(__import__(f"armctl.{module}", fromlist=[function]), function)

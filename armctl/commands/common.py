@@ -41,8 +41,22 @@ def load_job(waypoints: str, arm_override: str | None):
         raise ConfigError(ConfigProblem(str(job.path), None, "arm",
                                         "the file names no arm; add `arm: <file or preset>` or pass --arm"))
     spec = load_arm(find_arm(arm_name))
-    announce_first_compile()  # planning is next: say why a fresh install pauses
+    announce_first_compile(*_kernels_for(job, spec))  # planning is next: say why a first run pauses
     return job, spec
+
+
+def _kernels_for(job: WaypointFile, spec) -> tuple[str, ...]:
+    """The compiled kernels planning `job` on the arm `spec` runs (see `armctl.compiled`)."""
+    kernels = ("group_ik.solve_arm", "chain._poses")
+    if any(waypoint.tool for waypoint in job.waypoints):
+        from armctl.kinematics import Arm
+        from armctl.position_ik import position_layout
+
+        try:
+            kernels += (f"position_ik._{position_layout(Arm(spec)).kind}_all",)
+        except ArmctlError:  # no position IK for this arm: planning says so
+            pass
+    return kernels
 
 
 def setup_logging(verbose: bool = False) -> None:
