@@ -212,7 +212,7 @@ def _wrist_solve(context, value):
 def _wrist_bound(context, value):
     """Every candidate with the first wrist joint at `value` (or a 2π copy) is at least this far from
     `previous`."""
-    previous, e = context[9], context[7]
+    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
     return wrap(value - previous[e + 1]) ** 2
 
 
@@ -332,7 +332,7 @@ def _planar_solve(context, tool_pitch):
 def _pitch_bound(context, tool_pitch):
     """Every candidate for a tool pitch is at least this far from `previous`: its three pitch
     angles add up to the tool pitch (+ 2πk), so by Cauchy–Schwarz Σ Δ² >= (wrapped Δ sum)² / 3."""
-    previous, wrist_target = context[7], context[8]
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
     if wrist_target:  # the hand is held: no bound
         return 0.0
     return wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
