@@ -81,14 +81,19 @@ def davenport(q, a1, a2, a3):
     n3, m1 = cross(a2, a3), cross(a1, a2)
     phi = math.atan2(dot(a1, n3), dot(a1, a3))
     t, u = rotate(q, a3), rotate(conj(q), a1)
-    beta = math.atan2(length(cross(a1, t)), dot(a1, t))  # the angle between a1 and t, accurate near 0, π
-    return (_davenport_branch(phi + beta, a1, a3, n3, m1, t, u), _davenport_branch(phi - beta, a1, a3, n3, m1, t, u),
+    along, across_ = dot(a1, t), length(cross(a1, t))
+    beta = math.atan2(across_, along)  # the angle between a1 and t, accurate near 0 and π
+    # cos and sin of θ2 = φ ± β by the sum formulas: cos β, sin β are a1·t and |a1 × t| scaled
+    r = math.hypot(along, across_)
+    cb, sb, cp, sp = along / r, across_ / r, math.cos(phi), math.sin(phi)
+    return (_davenport_branch(phi + beta, cp * cb - sp * sb, sp * cb + cp * sb, a1, a3, n3, m1, t, u),
+            _davenport_branch(phi - beta, cp * cb + sp * sb, sp * cb - cp * sb, a1, a3, n3, m1, t, u),
             min(beta, math.pi - beta))
 
 
 @kernel
-def _davenport_branch(theta2, a1, a3, n3, m1, t, u):
-    c, s = math.cos(theta2), math.sin(theta2)
+def _davenport_branch(theta2, c, s, a1, a3, n3, m1, t, u):
+    """One branch (θ1, θ2, θ3) for the middle angle θ2 with c, s = cos θ2, sin θ2."""
     return angle_about(a1, combine(c, a3, s, n3), t), wrap(theta2), angle_about(a3, u, combine(c, a1, s, m1))
 
 
