@@ -28,7 +28,10 @@ def _cache_dir() -> str:
     """The first writable of: $NUMBA_CACHE_DIR, the package's __pycache__, the user's cache
     directory, the temporary directory — each with kernels-<source hash>; "" if none is."""
     here = Path(__file__).parent
-    digest = hashlib.sha256(b"".join((here / f"{name}.py").read_bytes() for name in KERNEL_MODULES)).hexdigest()
+    try:
+        digest = hashlib.sha256(b"".join((here / f"{name}.py").read_bytes() for name in KERNEL_MODULES)).hexdigest()
+    except OSError:  # no source files to hash (e.g. imported from a zip): compile in every process
+        return ""
     user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "armctl"
     roots = [Path(numba.config.CACHE_DIR)] if numba.config.CACHE_DIR else []
     for root in (*roots, here / "__pycache__", user_cache, Path(tempfile.gettempdir()) / "armctl"):
