@@ -91,12 +91,19 @@ def unwrap(candidates, previous, lower, upper):
 
 
 @kernel
-def limit_cost(angles, lower, upper):
-    """0 for angles (k,) within the limits, else 1e6 plus 1e4 per radian past them: of candidates
-    that all pass a limit, the one passing least wins (so searches home in on the limits)."""
+def limit_excess(angles, lower, upper):
+    """How far [rad] angles (k,) lie past [lower, upper] (k,), summed over joints (0 within)."""
     excess = 0.0
     for j in range(angles.shape[0]):
         excess += max(lower[j] - angles[j], 0.0) + max(angles[j] - upper[j], 0.0)
+    return excess
+
+
+@kernel
+def limit_cost(angles, lower, upper):
+    """0 for angles (k,) within the limits, else 1e6 plus 1e4 per radian past them: of candidates
+    that all pass a limit, the one passing least wins (so searches home in on the limits)."""
+    excess = limit_excess(angles, lower, upper)
     return 1e6 + 1e4 * excess if excess > 0.0 else 0.0
 
 

@@ -241,8 +241,9 @@ def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous
     Group g has joints firsts[g] .. firsts[g] + sizes[g] - 1 and link direction links[g] (3,);
     kinds[g]: 0 (not given: its joints keep `previous`), ORIENTATION (targets[g] (M, N, 4)
     rotations) or DIRECTION (S2: [..., :3] directions). Targets are in the group's parent link
-    frame, or with `world` in the world frame (the parent link's orientation comes from the
-    groups before, sample by sample: the seed's local relative rotation q_parent⁻¹ q). M paths
+    frame, or with `world` in the world frame, turned into it here, in place (the parent link's
+    orientation comes from the groups before, sample by sample: the seed's local relative
+    rotation q_parent⁻¹ q). M paths
     of N samples continue from previous (M, n); see `solve_group`.
     """
     groups, rows, samples, n = firsts.shape[0], targets.shape[1], targets.shape[2], axes.shape[0]
@@ -252,25 +253,21 @@ def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous
             angles[m, s] = previous[m]
     residual, singular = np.zeros((groups, rows, samples)), np.zeros((groups, rows, samples), np.bool_)
     held, within = np.zeros(groups, np.int64), True
-    local = np.empty((rows, samples, 4))
     for g in range(groups):
         if kinds[g] == 0:
             continue
         first, k, direction = firsts[g], sizes[g], kinds[g] == DIRECTION
-        for m in range(rows):
-            for s in range(samples):
-                if world and first > 0:  # into the parent link's frame
-                    parent = conj(chain(axes, angles[m, s], 0, first))
+        if world and first > 0:  # into the parent link's frame, in place
+            for m in range(rows):
+                for s in range(samples):
+                    parent, target = conj(chain(axes, angles[m, s], 0, first)), targets[g, m, s]
                     if direction:
-                        t = rotate(parent, (targets[g, m, s, 0], targets[g, m, s, 1], targets[g, m, s, 2]))
-                        local[m, s, 0], local[m, s, 1], local[m, s, 2] = t
+                        target[0], target[1], target[2] = rotate(parent, (target[0], target[1], target[2]))
                     else:
-                        local[m, s, 0], local[m, s, 1], local[m, s, 2], local[m, s, 3] = qmul(
-                            parent, (targets[g, m, s, 0], targets[g, m, s, 1], targets[g, m, s, 2], targets[g, m, s, 3]))
-                else:
-                    local[m, s] = targets[g, m, s]
+                        target[0], target[1], target[2], target[3] = qmul(
+                            parent, (target[0], target[1], target[2], target[3]))
         solved, residual[g], singular[g], valid, held[g], inside = solve_group(
-            axes[first:first + k], links[g], local, previous, first, lower, upper, tolerance, direction)
+            axes[first:first + k], links[g], targets[g], previous, first, lower, upper, tolerance, direction)
         if not valid:
             return angles, residual, singular, held, g, False
         angles[:, :, first:first + k] = solved

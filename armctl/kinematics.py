@@ -153,8 +153,6 @@ class Arm:
         self._problems = {name: _solver_problem(group) for name, group in self.groups.items()}
         self._rest = np.zeros(self.n)  # the default `previous` (never written: copied into results)
         # the group table of `solve_arm`
-        self._group_names = list(self.groups)
-        self._index = {name: g for g, name in enumerate(self.groups)}
         self._firsts = np.array([g.joint_indices[0] for g in self.groups.values()], np.int64)
         self._sizes = np.array([len(g.joint_indices) for g in self.groups.values()], np.int64)
         self._links = np.array([g.pointing if g.pointing is not None else g.axes[0] for g in self.groups.values()])
@@ -247,19 +245,19 @@ class Arm:
             self.axes, self.lower, self.upper, self._firsts, self._sizes, self._links, kinds, packed,
             np.ascontiguousarray(previous.reshape(rows, self.n)), frame == "world", gimbal_tolerance)
         if bad >= 0:
-            name = self._group_names[bad]
-            self._target(name, targets[name], normalized=True)  # raises, naming what is wrong with it
+            name = list(self.groups)[bad]
+            self._target(name, targets[name])  # raises, naming what is wrong with it
             raise QuaternionError(f"{name}: a target is zero or not finite")
-        names = [name for name in self.groups if name in targets]
-        for g, name in enumerate(self.groups):
+        given = [(g, name) for g, name in enumerate(self.groups) if name in targets]
+        for g, name in given:
             if held[g]:
                 log.debug("group %s: %d sample(s) within %g rad of a singularity, first angle held",
                           name, held[g], gimbal_tolerance)
         angles = angles.reshape(shape + (self.n,))
-        if check_limits and not (within and len(names) == len(self.groups)):  # else the solver checked
+        if check_limits and not (within and len(given) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
-        return IKSolution(angles, {name: residual[self._index[name]].reshape(shape) for name in names},
-                          {name: singular[self._index[name]].reshape(shape) for name in names})
+        return IKSolution(angles, {name: residual[g].reshape(shape) for g, name in given},
+                          {name: singular[g].reshape(shape) for g, name in given})
 
     def _orientations(self, orientations) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
         """(leading shape, {group: targets}): quaternions (..., 4), for S2 groups also directions
@@ -285,7 +283,7 @@ class Arm:
             raise ShapeError(f"orientations: every group needs the same shape, got {listed}")
         return (next(iter(shapes.values())) if shapes else ()), targets
 
-    def _target(self, name: str, target, normalized: bool = True) -> np.ndarray:
+    def _target(self, name: str, target) -> np.ndarray:
         """A group's target checked in numpy, for its error: unit quaternions (..., 4), or for an S2
         group unit directions (..., 3)."""
         target = np.asarray(target, dtype=float)

@@ -244,8 +244,9 @@ def _spherical_all(axes, origins, tool, lower, upper, centre, zero, e, points, p
                     start = previous[s].copy()
                     start[wrist] = grid[i] if i < WRIST_SEARCH else 0.0
                     tried = _spherical_reach(axes, origins, tool, centre, zero, e, points[s], start, False)
-                    if miss(tried[5], tried[4]) < best:
-                        best, far, reach = miss(tried[5], tried[4]), tried[4], tried[5]
+                    short = miss(tried[5], tried[4])
+                    if short < best:
+                        best, far, reach = short, tried[4], tried[5]
         angles[s], reached[s], distance[s] = solved, hit, far
         bounds[s, 0], bounds[s, 1] = reach
         ok = ok and hit and not outside_limits(solved, lower, upper)
@@ -274,18 +275,24 @@ def _lift(origins, yaw_axis, pitch_axis, bend, toward):
 
 
 @kernel
+def _waist_yaw(axes, zero, point, previous):
+    """The waist angle [rad] that turns the arm's plane to the point (`previous`'s where the point
+    lies on the waist axis)."""
+    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
+    level = across(sub(vec3(point), row3(zero, 0)), yaw_axis)
+    if length(level) < GEOMETRY_TOLERANCE:
+        return previous[0]
+    return angle_about(yaw_axis, cross(pitch_axis, yaw_axis), level)
+
+
+@kernel
 def _planar_reach(context, tool_pitch, turn):
     """Facing the target (turn 0) or reaching back over the top (1): the waist heading [rad],
     the pitch joint -> wrist joint vector (yaw link frame), its length, the two elbow angles and
     the (nearest, farthest) reach [m]."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
     yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
     offset = sub(vec3(point), row3(zero, 0))
-    level = across(offset, yaw_axis)
-    if length(level) < GEOMETRY_TOLERANCE:
-        yaw = previous[0]
-    else:
-        yaw = angle_about(yaw_axis, cross(pitch_axis, yaw_axis), level)
     heading = previous[0] + wrap(yaw + turn * math.pi - previous[0])
     local = rotate_about(yaw_axis, -heading, offset)
     if not wrist_target:
@@ -300,7 +307,7 @@ def _planar_reach(context, tool_pitch, turn):
 def _planar_solve(context, tool_pitch):
     """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the candidates facing the target
     and reaching back over the top, with the elbow on the context's side(s), the nearest."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
     yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
     candidates, reached = np.empty((4, 4)), np.empty(4, np.bool_)
     reached[:] = True
@@ -332,7 +339,7 @@ def _planar_solve(context, tool_pitch):
 def _pitch_bound(context, tool_pitch):
     """Every candidate for a tool pitch is at least this far from `previous`: its three pitch
     angles add up to the tool pitch (+ 2πk), so by Cauchy–Schwarz Σ Δ² >= (wrapped Δ sum)² / 3."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides = context
+    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
     if wrist_target:  # the hand is held: no bound
         return 0.0
     return wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
@@ -356,10 +363,11 @@ def _planar_all(axes, origins, tool, lower, upper, zero, points, previous, given
     for s in range(count):
         before = previous[s]
         pitch = (pitches[s] if pitches.shape[0] > 1 else pitches[0]) if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
-        context = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, first_sides)
+        yaw = _waist_yaw(axes, zero, points[s], before)  # whatever the tool pitch
+        context = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, first_sides, yaw)
         solved, hit, _ = _planar_solve(context, pitch)
         if searched or elbow == FREE:
-            wider = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow)
+            wider = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow, yaw)
             values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
             solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS)
         angles[s], reached[s] = solved, hit

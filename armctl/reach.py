@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from armctl.branch_choice import candidate_cost, into_limits, outside_limits
+from armctl.branch_choice import candidate_cost, into_limits, limit_excess, outside_limits
 from armctl.compiled import kernel
 from armctl.errors import UnreachableError
 from armctl.scalar_ops import cross, dot, scale, sub, wrap
@@ -128,11 +128,10 @@ def searcher(solve, bound=_no_bound):
                     excess[g] = np.inf
                     continue
                 solved, hit, short = solve(context, trial[g])
-                total = 0.0
-                for j in range(n):  # how far the try is from working: past the limits [rad]; out of reach weighs more
+                for j in range(n):
                     tried[j] = into_limits(solved[j], lower[j], upper[j])
-                    total += max(lower[j] - tried[j], 0.0) + max(tried[j] - upper[j], 0.0)
-                excess[g] = total + (0.0 if hit else 10.0) + 100.0 * short
+                # how far the try is from working: past the limits [rad]; out of reach weighs more
+                excess[g] = limit_excess(tried, lower, upper) + (0.0 if hit else 10.0) + 100.0 * short
                 hit_any = hit_any or hit
                 cost = candidate_cost(tried, previous, lower, upper, hit)
                 if cost < best_cost:
