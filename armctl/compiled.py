@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numba
 
-KERNEL_MODULES = ("compiled", "scalar_ops", "chain", "branch_choice", "group_ik", "reach", "position_ik")
+KERNEL_MODULES = ("compiled", "scalar_ops", "chain", "branch_choice", "group_ik", "reach", "spherical_ik",
+                  "planar_ik")
 
 
 def _cache_dir() -> str:

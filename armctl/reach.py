@@ -1,10 +1,10 @@
 """How far a shoulder–elbow chain reaches, and the search over an IK's redundant parameters.
 
-Used by `armctl.position_ik`: the elbow angles that set a distance, the UnreachableError with
-the distance by which a point is out of reach, and the search that retries a sample a
-default choice failed with other values of a free parameter (swivel, tool pitch, wrist).
-Lengths [m], angles [rad]. `elbow_angles`, `within`, `miss` and `search` are compiled kernels
-on one sample.
+Used by `armctl.spherical_ik` and `armctl.planar_ik`: the elbow angles that set a distance,
+the UnreachableError with the distance by which a point is out of reach, the codes of the
+elbow side, and the search that retries a sample a default choice failed with other values
+of a free parameter (swivel, tool pitch, wrist). Lengths [m], angles [rad]. `elbow_angles`,
+`within`, `miss` and the searches are compiled kernels on one sample.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from armctl.kinematics import Arm
 
 GEOMETRY_TOLERANCE = 1e-9  # [m] or |sin|: axes meeting, parallel, in one plane; points on the shell
+FREE, UP_ONLY, DOWN_ONLY = 0, 1, 2  # the elbow side in the kernels: searched, "up", "down"
 
 
 @kernel

@@ -2,7 +2,7 @@
 
 Vectors are (x, y, z); quaternions (w, x, y, z), Hamilton product, rotation q v q*; angles
 [rad]. These are the kernels' building blocks (`armctl.group_ik`, `armctl.chain`,
-`armctl.position_ik`); the array API for users is `armctl.rotation`.
+`armctl.spherical_ik`, `armctl.planar_ik`); the array API for users is `armctl.rotation`.
 """
 
 from __future__ import annotations

@@ -77,7 +77,7 @@ def test_the_kernel_cache_is_named_by_every_kernel_module(tmp_path, monkeypatch,
     (tmp_path / "a" / "group_ik.solve_arm-229.py311.nbi").write_bytes(b"")
     compiled.announce_first_compile("group_ik.solve_arm")
     assert capsys.readouterr().err == ""
-    compiled.announce_first_compile("group_ik.solve_arm", "position_ik._planar_all")
+    compiled.announce_first_compile("group_ik.solve_arm", "planar_ik.solve_points")
     assert "compiling" in capsys.readouterr().err
 
 
@@ -87,8 +87,8 @@ def test_the_cli_names_the_kernels_a_job_needs():
     wave, pick = load_job("wave", None), load_job("pick-and-place", None)
     omx = load_job("openmanipulator-x", None)
     assert _kernels_for(*wave) == ("group_ik.solve_arm", "chain._poses")
-    assert _kernels_for(*pick)[-1] == "position_ik._spherical_all"
-    assert _kernels_for(*omx)[-1] == "position_ik._planar_all"
+    assert _kernels_for(*pick)[-1] == "spherical_ik.solve_points"
+    assert _kernels_for(*omx)[-1] == "planar_ik.solve_points"
     assert all(compiled_kernel_exists(name) for job in (wave, pick, omx) for name in _kernels_for(*job))
 
 

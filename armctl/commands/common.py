@@ -53,7 +53,7 @@ def _kernels_for(job: WaypointFile, spec) -> tuple[str, ...]:
         from armctl.position_ik import position_layout
 
         try:
-            kernels += (f"position_ik._{position_layout(Arm(spec)).kind}_all",)
+            kernels += (f"{position_layout(Arm(spec)).kind}_ik.solve_points",)
         except ArmctlError:  # no position IK for this arm: planning says so
             pass
     return kernels

@@ -1,0 +1,189 @@
+"""Position IK of the "spherical" layout (armctl-4, armctl-6), compiled, one point at a time.
+
+A 3-joint shoulder group whose axes meet at one point C, then a 1-joint elbow. The elbow
+angle follows from the distance |target - C|; the shoulder orientation points the arm at the
+target, with the swivel angle ψ of the elbow about the line C -> target as the free
+parameter, and is decomposed by the 3-joint IK (`group_ik.solve_group`). Joints after the
+elbow (a wrist) keep their `previous` angles; for a tool target the first of them is searched
+where the held wrist cannot reach the point. Entry: `solve_points`, called by
+`armctl.position_ik.ik_position`. Points world frame [m], angles [rad].
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from armctl.branch_choice import nearest, outside_limits
+from armctl.chain import joint_position
+from armctl.compiled import kernel
+from armctl.group_ik import solve_group
+from armctl.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, ZOOM_ROUNDS, elbow_angles, evenly_spaced, miss,
+                          searcher, within)
+from armctl.scalar_ops import (across, add, combine, cross, dot, from_frames, length, rotate_about, row3, scale,
+                               sub, unit, vec3, wrap)
+
+POSITION_GIMBAL_TOLERANCE = 1e-9  # [rad] hold the yaw only this close to lock, so the point is exact
+SWIVEL_SEARCH = 36  # swivel angles tried when the default one passes a limit
+WRIST_SEARCH = 24  # first-wrist-joint angles tried when the held wrist cannot reach (tool target)
+
+
+@kernel
+def _reference_up(line):
+    """Unit world up made perpendicular to the unit line (world x where the line is vertical)."""
+    up = across((0.0, 0.0, 1.0), line)
+    if length(up) < GEOMETRY_TOLERANCE:
+        up = across((1.0, 0.0, 0.0), line)
+    return unit(up)
+
+
+@kernel
+def _frame(first, second):
+    """Right-handed orthonormal columns: unit `first`, `second` made perpendicular, their cross."""
+    second = unit(across(second, first))
+    return first, second, cross(first, second)
+
+
+@kernel
+def _spherical_reach(axes, origins, tool, centre, zero, e, point, previous, wrist_target):
+    """Unit line shoulder centre -> point, the upper arm (centre -> elbow joint) and forearm
+    (elbow joint -> point, elbow link frame, the wrist at `previous`), the two elbow angles,
+    the distance and the (nearest, farthest) reach [m]."""
+    n = axes.shape[0]
+    upper_arm = sub(row3(zero, e), vec3(centre))
+    if wrist_target:
+        forearm = row3(origins, e + 1)
+    elif e + 1 == n:
+        forearm = vec3(tool)
+    else:  # the tool with the wrist at its previous angles
+        rest = previous.copy()
+        rest[:e + 1] = 0.0
+        forearm = sub(joint_position(axes, origins, tool, rest, n), row3(zero, e))
+    toward = sub(vec3(point), vec3(centre))
+    distance = length(toward)
+    bends, bounds = elbow_angles(upper_arm, forearm, row3(axes, e), distance)
+    return scale(1.0 / distance, toward), upper_arm, forearm, bends, distance, bounds
+
+
+@kernel
+def _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow):
+    """ψ [rad]: `swivel` (NaN: none), else the previous elbow's, else 0; +π for elbow "down"."""
+    turn = math.pi if elbow == DOWN_ONLY else 0.0
+    if not math.isnan(swivel):
+        return swivel + turn
+    if not given:
+        return turn
+    up = _reference_up(line)
+    last = across(sub(joint_position(axes, origins, tool, previous, e), vec3(centre)), line)
+    if length(last) <= GEOMETRY_TOLERANCE:
+        return turn
+    return math.atan2(dot(cross(line, up), last), dot(up, last))
+
+
+@kernel
+def _spherical_solve(context, psi):
+    """Joint angles (n,) for swivel ψ [rad]: of both elbow branches the better one; and the
+    context's reached flag and miss [m] (the swivel does not change the reach)."""
+    axes, origins, tool, lower, upper, e, upper_arm, forearm, line, bends, previous, reached, short = context
+    n = axes.shape[0]
+    axis = row3(axes, e)
+    up = _reference_up(line)
+    world = _frame(line, combine(math.cos(psi), up, math.sin(psi), cross(line, up)))
+    starts, q = np.empty((2, n)), np.empty((2, 1, 4))
+    for b in range(2):
+        theta = previous[e] + wrap(bends[b] - previous[e])
+        link = add(upper_arm, rotate_about(axis, theta, forearm))
+        link_line = unit(link)
+        link_side = across(upper_arm, link_line)
+        if length(link_side) < GEOMETRY_TOLERANCE:
+            link_side = cross(link, axis)
+        q[b, 0, 0], q[b, 0, 1], q[b, 0, 2], q[b, 0, 3] = from_frames(world, _frame(link_line, link_side))
+        starts[b] = previous
+        starts[b, e] = theta
+    shoulder = solve_group(axes[:3], axes[0], q, starts, 0, lower, upper, POSITION_GIMBAL_TOLERANCE, False)[0]
+    starts[:, :3] = shoulder[:, 0]
+    both = np.empty(2, np.bool_)
+    both[:] = True
+    return starts[nearest(starts, previous, lower, upper, both)].copy(), reached, short
+
+
+_search_swivel = searcher(_spherical_solve)
+
+
+@kernel
+def _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel,
+                       elbow, wrist_target, zoom_rounds):
+    """Angles (n,), reached, distance and reach [m] with the wrist at `previous`; the swivel
+    (and elbow side) searched where not given and the default fails."""
+    line, upper_arm, forearm, bends, distance, bounds = _spherical_reach(axes, origins, tool, centre, zero, e,
+                                                                         point, previous, wrist_target)
+    reached = within(bounds, distance)
+    psi = _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow)
+    context = (axes, origins, tool, lower, upper, e, upper_arm, forearm, line, bends, previous, reached,
+               miss(bounds, distance))
+    angles = _spherical_solve(context, psi)[0]
+    if not reached or (not math.isnan(swivel) and elbow != FREE):  # no swivel changes the reach
+        return angles, reached, distance, bounds
+    if math.isnan(swivel):
+        values = evenly_spaced(psi, 2.0 * math.pi, SWIVEL_SEARCH)
+    else:  # the swivel given, the elbow side free
+        values = np.array([psi + math.pi])
+    angles = _search_swivel(context, angles, reached, previous, lower, upper, values, zoom_rounds)[0]
+    return angles, reached, distance, bounds
+
+
+@kernel
+def _wrist_solve(context, value):
+    """`_spherical_attempt` (coarse) with the first wrist joint at `value` [rad]."""
+    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
+    start = previous.copy()
+    start[e + 1] = value
+    angles, hit, distance, bounds = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point,
+                                                       start, given, swivel, elbow, False, 0)
+    return angles, hit, miss(bounds, distance)
+
+
+@kernel
+def _wrist_bound(context, value):
+    """Every candidate with the first wrist joint at `value` (or a 2π copy) is at least this far from
+    `previous`."""
+    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
+    return wrap(value - previous[e + 1]) ** 2
+
+
+_search_wrist = searcher(_wrist_solve, _wrist_bound)
+
+
+@kernel
+def solve_points(axes, origins, tool, lower, upper, centre, zero, e, points, previous, given, swivels, elbow,
+                   wrist_target):
+    """Per sample: angles (S, n), reached (S,), distance (S,) and reach (S, 2) [m] to report; and
+    whether every sample is reached within the limits. swivels: (S,) or (1,) for all [rad], NaN: free."""
+    count, n = previous.shape
+    ok = True
+    wrist = e + 1
+    angles, reached, distance, bounds = np.empty((count, n)), np.empty(count, np.bool_), np.empty(count), \
+        np.empty((count, 2))
+    for s in range(count):
+        swivel = swivels[s] if swivels.shape[0] > 1 else swivels[0]
+        solved, hit, far, reach = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, points[s],
+                                                     previous[s], given, swivel, elbow, wrist_target, ZOOM_ROUNDS)
+        if not wrist_target and wrist < n:  # the wrist may bend where the held one fails
+            context = (axes, origins, tool, lower, upper, centre, zero, e, points[s], previous[s], given, swivel, elbow)
+            grid = np.linspace(lower[wrist], upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
+            solved, hit = _search_wrist(context, solved, hit, previous[s], lower, upper, grid, ZOOM_ROUNDS)
+            if not hit:  # report the nearest miss over the wrist grid and straight
+                best = np.inf
+                straight = 1 if lower[wrist] < 0.0 < upper[wrist] else 0
+                for i in range(WRIST_SEARCH + straight):
+                    start = previous[s].copy()
+                    start[wrist] = grid[i] if i < WRIST_SEARCH else 0.0
+                    tried = _spherical_reach(axes, origins, tool, centre, zero, e, points[s], start, False)
+                    short = miss(tried[5], tried[4])
+                    if short < best:
+                        best, far, reach = short, tried[4], tried[5]
+        angles[s], reached[s], distance[s] = solved, hit, far
+        bounds[s, 0], bounds[s, 1] = reach
+        ok = ok and hit and not outside_limits(solved, lower, upper)
+    return angles, reached, distance, bounds, ok
