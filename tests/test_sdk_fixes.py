@@ -271,19 +271,33 @@ def test_defect2_sdk_misreads_a_stuffed_fast_sync_read_reply(bus):
 
 # --- defect 3: the port stays "in use" after an interrupted receive -------------------------
 
-def _interrupted_ping(port, handler):
-    """Ping a silent id and raise KeyboardInterrupt (as Ctrl-C does) while the SDK waits."""
+PING_7 = 10  # bytes in a ping of id 7
+
+
+def _interrupted_ping(bus, port, handler):
+    """Ping a silent id and interrupt it (a signal, as Ctrl-C is) while the SDK waits for the reply.
+
+    The signal is sent once the bus has the whole request, so it always lands between the
+    request and the reply timeout (a fixed timer could fire before the SDK began, under load).
+    """
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
 
+    def interrupt_once_sent():
+        data = b""
+        while len(data) < PING_7 and select.select([bus.master], [], [], 2.0)[0]:
+            data += os.read(bus.master, 4096)
+        os.kill(os.getpid(), signal.SIGALRM)
+
     previous = signal.signal(signal.SIGALRM, interrupt)
+    watcher = threading.Thread(target=interrupt_once_sent, daemon=True)
     try:
-        signal.setitimer(signal.ITIMER_REAL, 0.005)
+        watcher.start()
         with pytest.raises(KeyboardInterrupt):
-            handler.ping(port, 7)  # nobody answers: the SDK polls for 34 ms
+            handler.ping(port, 7)  # nobody answers: the SDK polls until its reply timeout
     finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
+        watcher.join(3.0)
         signal.signal(signal.SIGALRM, previous)
 
 
@@ -291,7 +305,7 @@ def _interrupted_ping(port, handler):
                          ids=["patched", "sdk"])
 def test_defect3_interrupted_receive_leaves_the_port_usable(bus, handler, after):
     port = open_port(bus.name)
-    _interrupted_ping(port, handler)
+    _interrupted_ping(bus, port, handler)
     _, result, _ = handler.ping(port, 7)
     assert result == after
     port.closePort()
