@@ -6,7 +6,7 @@ The group solvers (`armctl.group_ik`) give, per sample, B candidate angle tuples
 singular, `unwrap` unwraps each label from the previous configuration, and `choose` takes
 the label whose path starts nearest the previous configuration and stays within the limits.
 All are compiled kernels on one path (candidates (N, B, k), N samples, k joints) [rad];
-`nearest` picks among a sample's candidates for the position IK searches.
+`candidate_cost` ranks one sample's candidates (an array or a tuple) for the position IK.
 """
 
 from __future__ import annotations
@@ -92,9 +92,10 @@ def unwrap(candidates, previous, lower, upper):
 
 @kernel
 def limit_excess(angles, lower, upper):
-    """How far [rad] angles (k,) lie past [lower, upper] (k,), summed over joints (0 within)."""
+    """How far [rad] angles (k,) (an array or a tuple) lie past [lower, upper] (k,), summed over
+    joints (0 within)."""
     excess = 0.0
-    for j in range(angles.shape[0]):
+    for j in range(len(angles)):
         excess += max(lower[j] - angles[j], 0.0) + max(angles[j] - upper[j], 0.0)
     return excess
 
@@ -119,7 +120,7 @@ def outside_limits(angles, lower, upper):
 @kernel
 def _squared_distance(a, b):
     total = 0.0
-    for j in range(a.shape[0]):
+    for j in range(len(a)):
         total += (a[j] - b[j]) ** 2
     return total
 
@@ -156,17 +157,3 @@ def candidate_cost(angles, previous, lower, upper, reached):
     `limit_cost` past [lower, upper] and 1e7 if not reached (valid candidates cost < 1e6)."""
     cost = limit_cost(angles, lower, upper) + _squared_distance(angles, previous)
     return cost if reached else cost + 1e7
-
-
-@kernel
-def nearest(candidates, previous, lower, upper, reached):
-    """Index of the candidate (C, k) reached (C,) and within [lower, upper] nearest `previous` (k,),
-    after moving each into the limits by 2π where that helps (in place)."""
-    best, best_cost = 0, np.inf
-    for c in range(candidates.shape[0]):
-        for j in range(candidates.shape[1]):
-            candidates[c, j] = into_limits(candidates[c, j], lower[j], upper[j])
-        cost = candidate_cost(candidates[c], previous, lower, upper, reached[c])
-        if cost < best_cost:
-            best, best_cost = c, cost
-    return best

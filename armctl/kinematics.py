@@ -170,12 +170,13 @@ class Arm:
 
     # -- forward kinematics ---------------------------------------------------------------
 
-    def _angles(self, angles, what: str = "angles") -> np.ndarray:
+    def _angles(self, angles, what: str = "angles", finite: bool = True) -> np.ndarray:
+        """angles as a float array (..., n), or ShapeError; InputError where not finite (if `finite`)."""
         angles = np.asarray(angles, dtype=float)
         if angles.ndim == 0 or angles.shape[-1] != self.n:
             raise ShapeError(f"{what}: expected shape (..., {self.n}) for arm {self.name} "
                              f"({', '.join(self.joint_names)}), got shape {angles.shape}")
-        if not np.isfinite(angles).all():
+        if finite and not np.isfinite(angles).all():
             raise InputError(f"{what}: contains NaN or infinity")
         return angles
 

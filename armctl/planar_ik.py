@@ -3,9 +3,11 @@
 A 2-joint shoulder (waist yaw + pitch, the pitch joint on the yaw axis), then elbow pitch and
 wrist pitch parallel to the shoulder pitch, all links in one plane. Waist yaw turns the plane
 to the target; a planar two-link solution places the wrist; the tool pitch (the sum of the
-three pitch angles: the tool link's pitch) is the redundancy. Entry: `solve_points`, called
-by `armctl.position_ik.ik_position`; `annulus` for its errors. Points world frame [m], angles
-[rad].
+three pitch angles: the tool link's pitch) is the redundancy. Once the waist heading is set,
+the pitch chain is solved in the arm's plane with complex numbers (a turn about the pitch
+axis is a product with e^{iθ}), so a tool pitch costs one sin/cos, one square root and a few
+atan2. Entry: `solve_points`, called by `armctl.position_ik.ik_position`; `annulus` for its
+errors. Points world frame [m], angles [rad].
 """
 
 from __future__ import annotations
@@ -15,35 +17,54 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from armctl.branch_choice import nearest, outside_limits
+from armctl.branch_choice import candidate_cost, into_limits, outside_limits
 from armctl.compiled import kernel
-from armctl.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, UP_ONLY, ZOOM_ROUNDS, elbow_angles, evenly_spaced,
-                          miss, searcher, within)
-from armctl.scalar_ops import across, add, angle_about, cross, dot, length, rotate_about, row3, sub, unit, vec3, wrap
+from armctl.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, UP_ONLY, ZOOM_ROUNDS, elbow_opening,
+                          elbow_reach, elbow_shape, evenly_spaced, finite, miss, searcher, within)
+from armctl.scalar_ops import across, angle_about, cross, dot, length, rotate_about, row3, sub, unit, vec3, wrap
 
 if TYPE_CHECKING:
     from armctl.kinematics import Arm
 
-PITCH_SEARCH = 72  # tool pitches tried when the default one cannot reach or passes a limit
+PITCH_SEARCH = 36  # tool pitches tried when the default one cannot reach or passes a limit (then refined)
 
 
 @kernel
-def _is_up(elbow_at, line, up, normal):
-    """True where the elbow point lies on the `up` side of the line (the `normal` rule if vertical)."""
-    line = unit(line)
-    height = dot(across(elbow_at, line), up)
+def _plane(axes):
+    """The arm plane's basis: unit forward f (where waist heading 0 points the arm) and pitch × f.
+    In the complex coordinates z = v·f + i v·(pitch × f) of an in-plane vector v, a turn θ about
+    the pitch axis multiplies z by e^{iθ}."""
+    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
+    forward = unit(cross(pitch_axis, yaw_axis))
+    return forward, cross(pitch_axis, forward)
+
+
+@kernel
+def _in_plane(v, plane):
+    """The complex coordinates of the vector v in the arm's plane (its part along the pitch axis dropped)."""
+    return dot(v, plane[0]) + 1j * dot(v, plane[1])
+
+
+@kernel
+def _turn(angle):
+    """e^{i angle}: a turn by `angle` [rad] about the pitch axis."""
+    return math.cos(angle) + 1j * math.sin(angle)
+
+
+@kernel
+def _arg(z):
+    return math.atan2(z.imag, z.real)
+
+
+@kernel
+def _is_up(elbow_at, line, up):
+    """True where the elbow point (in-plane, from the pitch joint) lies on the `up` side of the unit
+    line pitch joint -> wrist (where the line is vertical: on its clockwise side about the pitch axis)."""
+    side = (line.conjugate() * elbow_at).imag
+    height = side * ((1j * line).conjugate() * up).real
     if abs(height) < GEOMETRY_TOLERANCE:
-        return dot(cross(line, elbow_at), normal) < 0.0
+        return side < 0.0
     return height > 0.0
-
-
-@kernel
-def _lift(origins, yaw_axis, pitch_axis, bend, toward):
-    """Shoulder pitch [rad] that aims the two links (elbow at `bend`) along `toward`, and whether
-    the elbow is then on the up side."""
-    link = add(row3(origins, 2), rotate_about(pitch_axis, bend, row3(origins, 3)))
-    lift = angle_about(pitch_axis, link, toward)
-    return lift, _is_up(rotate_about(pitch_axis, lift, row3(origins, 2)), toward, yaw_axis, pitch_axis)
 
 
 @kernel
@@ -58,63 +79,87 @@ def _waist_yaw(axes, zero, point, previous):
 
 
 @kernel
-def _planar_reach(context, tool_pitch, turn):
-    """Facing the target (turn 0) or reaching back over the top (1): the waist heading [rad],
-    the pitch joint -> wrist joint vector (yaw link frame), its length, the two elbow angles and
-    the (nearest, farthest) reach [m]."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
-    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
-    offset = sub(vec3(point), row3(zero, 0))
+def _facing(axes, origins, zero, point, previous, yaw, turn, plane):
+    """Facing the target (turn 0) or reaching back over the top (1): the waist heading [rad] and the
+    point from the pitch joint in the plane (complex) [m]."""
     heading = previous[0] + wrap(yaw + turn * math.pi - previous[0])
-    local = rotate_about(yaw_axis, -heading, offset)
-    if not wrist_target:
-        local = sub(local, rotate_about(pitch_axis, tool_pitch, vec3(tool)))
-    toward = sub(local, row3(origins, 1))
-    distance = length(toward)
-    bends, bounds = elbow_angles(row3(origins, 2), row3(origins, 3), pitch_axis, distance)
-    return heading, toward, distance, bends, bounds
+    local = rotate_about(row3(axes, 0), -heading, sub(vec3(point), row3(zero, 0)))
+    return heading, _in_plane(sub(local, row3(origins, 1)), plane)
+
+
+@kernel
+def _planar_context(axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides):
+    """What the solves of one point share: the limits, `previous`, the target kind and elbow
+    side(s), the links in the plane, the elbow's shape and reach, both headings with the point
+    seen from each, and the least squared waist move [rad²] either needs."""
+    plane = _plane(axes)
+    yaw = _waist_yaw(axes, zero, point, previous)
+    facing = (_facing(axes, origins, zero, point, previous, yaw, 0, plane),
+              _facing(axes, origins, zero, point, previous, yaw, 1, plane))
+    shape = elbow_shape(row3(origins, 2), row3(origins, 3), row3(axes, 1))
+    yaw_floor = min((facing[0][0] - previous[0]) ** 2, (facing[1][0] - previous[0]) ** 2)
+    return (lower, upper, previous, wrist_target, sides, _in_plane(row3(origins, 2), plane),
+            _in_plane(row3(origins, 3), plane), _in_plane(vec3(tool), plane), _in_plane(row3(axes, 0), plane),
+            shape, elbow_reach(shape), facing, yaw_floor)
+
+
+@kernel
+def _wrist_at(context, tool_pitch, turn):
+    """The wrist joint from the pitch joint in the plane (complex) [m] for a tool pitch [rad], facing
+    (turn 0) or reaching back (1)."""
+    tool, facing, wrist_target = context[7], context[11], context[3]
+    target = facing[turn][1]
+    return target if wrist_target else target - _turn(tool_pitch) * tool
 
 
 @kernel
 def _planar_solve(context, tool_pitch):
     """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the candidates facing the target
-    and reaching back over the top, with the elbow on the context's side(s), the nearest."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
-    yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
-    candidates, reached = np.empty((4, 4)), np.empty(4, np.bool_)
-    reached[:] = True
-    count, shortest = 0, np.inf
+    and reaching back over the top, with the elbow on the context's side(s), the nearest within
+    the limits."""
+    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
+    best, best_cost, shortest = (0.0, 0.0, 0.0, 0.0), np.inf, np.inf
     for turn in range(2):
-        heading, toward, distance, bends, bounds = _planar_reach(context, tool_pitch, turn)
-        hit = within(bounds, distance)
-        shortest = min(shortest, miss(bounds, distance))
-        if not hit:  # out of reach this way: only its miss counts
+        heading = facing[turn][0]
+        wrist = _wrist_at(context, tool_pitch, turn)
+        distance = abs(wrist)
+        shortest = min(shortest, miss(reach, distance))
+        if not within(reach, distance):  # out of reach this way: only its miss counts
             continue
-        lift0, up0 = _lift(origins, yaw_axis, pitch_axis, bends[0], toward)
-        lift1 = _lift(origins, yaw_axis, pitch_axis, bends[1], toward)[0]
-        for up in (True, False):  # the two branches lie on opposite sides of the shoulder -> wrist line
-            if (sides == UP_ONLY and not up) or (sides == DOWN_ONLY and up):
+        cosine, sine = elbow_opening(shape, distance)
+        first_up = True
+        for branch in range(2):  # elbow angle phi ± opening: on opposite sides of the pitch joint -> wrist line
+            bend_turn = _turn(shape[0]) * (cosine + 1j * (sine if branch == 0 else -sine))
+            aim = wrist * (upper_arm + bend_turn * forearm).conjugate()  # its argument: the lift
+            if branch == 0:
+                first_up = _is_up(aim / abs(aim) * upper_arm, wrist / distance, up)
+            is_up = first_up == (branch == 0)
+            if (sides == UP_ONLY and not is_up) or (sides == DOWN_ONLY and is_up):
                 continue
-            first = up0 == up
-            lift = previous[1] + wrap((lift0 if first else lift1) - previous[1])
-            bend = previous[2] + wrap((bends[0] if first else bends[1]) - previous[2])
+            lift = previous[1] + wrap(_arg(aim) - previous[1])
+            bend = previous[2] + wrap(_arg(bend_turn) - previous[2])
             hand = previous[3] if wrist_target else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
-            candidates[count, 0], candidates[count, 1], candidates[count, 2] = heading, lift, bend
-            candidates[count, 3] = hand
-            count += 1
-    if count == 0:  # neither way reaches
+            candidate = (into_limits(heading, lower[0], upper[0]), into_limits(lift, lower[1], upper[1]),
+                         into_limits(bend, lower[2], upper[2]), into_limits(hand, lower[3], upper[3]))
+            cost = candidate_cost(candidate, previous, lower, upper, True)
+            if cost < best_cost:
+                best, best_cost = candidate, cost
+    if best_cost == np.inf:  # neither way reaches
         return previous.copy(), False, shortest
-    return candidates[nearest(candidates[:count], previous, lower, upper, reached[:count])].copy(), True, shortest
+    angles = np.empty(4)
+    angles[0], angles[1], angles[2], angles[3] = best
+    return angles, True, shortest
 
 
 @kernel
 def _pitch_bound(context, tool_pitch):
-    """Every candidate for a tool pitch is at least this far from `previous`: its three pitch
-    angles add up to the tool pitch (+ 2πk), so by Cauchy–Schwarz Σ Δ² >= (wrapped Δ sum)² / 3."""
-    axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides, yaw = context
-    if wrist_target:  # the hand is held: no bound
-        return 0.0
-    return wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
+    """Every candidate for a tool pitch is at least this far from `previous`: the least waist move
+    squared, plus, as its three pitch angles add up to the tool pitch (+ 2πk), by Cauchy–Schwarz
+    (wrapped Δ sum)² / 3."""
+    previous, wrist_target, yaw_floor = context[2], context[3], context[12]
+    if wrist_target:  # the hand is held: the tool pitch plays no part
+        return yaw_floor
+    return yaw_floor + wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
 
 
 _search_pitch = searcher(_planar_solve, _pitch_bound)
@@ -122,7 +167,7 @@ _search_pitch = searcher(_planar_solve, _pitch_bound)
 
 @kernel
 def solve_points(axes, origins, tool, lower, upper, zero, points, previous, given, elbow, wrist_target, pitch_given,
-                pitches):
+                 pitches):
     """Per sample: angles (S, 4), reached (S,), and the facing solution's distance (S,) and reach (S, 2) [m];
     and whether every sample is reached within the limits (distance and reach are reported, for the
     others 0). pitches: (S,) or (1,) for all [rad]."""
@@ -133,22 +178,26 @@ def solve_points(axes, origins, tool, lower, upper, zero, points, previous, give
     searched = not pitch_given and not wrist_target
     first_sides = FREE if elbow == FREE and given else (DOWN_ONLY if elbow == DOWN_ONLY else UP_ONLY)
     for s in range(count):
+        if not (finite(points[s]) and finite(previous[s])):  # not ok: the caller words the error
+            angles[s], reached[s], distance[s], bounds[s] = np.nan, False, 0.0, 0.0
+            ok = False
+            continue
         before = previous[s]
         pitch = (pitches[s] if pitches.shape[0] > 1 else pitches[0]) if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
-        yaw = _waist_yaw(axes, zero, points[s], before)  # whatever the tool pitch
-        context = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, first_sides, yaw)
+        context = _planar_context(axes, origins, tool, lower, upper, zero, points[s], before, wrist_target,
+                                  first_sides)
         solved, hit, _ = _planar_solve(context, pitch)
         if searched or elbow == FREE:
-            wider = (axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow, yaw)
+            wider = _planar_context(axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow)
             values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
-            solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS)
+            solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS, REFINE_ROUNDS)
         angles[s], reached[s] = solved, hit
         if hit and not outside_limits(solved, lower, upper):
             distance[s], bounds[s, 0], bounds[s, 1] = 0.0, 0.0, 0.0  # nothing to report
         else:  # the facing solution's reach, to report
             ok = False
-            facing = _planar_reach(context, pitch, 0)
-            distance[s], bounds[s, 0], bounds[s, 1] = facing[2], facing[4][0], facing[4][1]
+            distance[s] = abs(_wrist_at(context, pitch, 0))
+            bounds[s, 0], bounds[s, 1] = context[10]
     return angles, reached, distance, bounds, ok
 
 

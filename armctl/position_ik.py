@@ -8,7 +8,7 @@ any other raises PlanningError (never a wrong answer):
   orientation points the arm at the target, with the swivel angle ψ of the elbow about the
   line C -> target as the free parameter, and is decomposed by the 3-joint IK. Joints after
   the elbow (a wrist) keep their `previous` angles; for a tool target the first of them is
-  searched where the held wrist cannot reach the point.
+  searched where the held wrist cannot reach the point or no swivel puts it within the limits.
 - "planar" (openmanipulator-x): a 2-joint shoulder (waist yaw + pitch, the pitch joint on the
   yaw axis), then elbow pitch and wrist pitch parallel to the shoulder pitch, all links in
   one plane. Waist yaw turns the plane to the target; a planar two-link solution places the
@@ -121,14 +121,12 @@ def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: s
     points = np.asarray(tool_position, dtype=float)
     if points.ndim == 0 or points.shape[-1] != 3:
         raise ShapeError(f"tool_position: expected shape (..., 3), got shape {points.shape}")
-    if not np.isfinite(points).all():
-        raise InputError("tool_position: contains NaN or infinity")
     layout = position_layout(arm)
     if target == "wrist" and layout.elbow + 1 >= arm.n:
         raise PlanningError(f"arm {arm.name} has no joint after its elbow, so no wrist centre; "
                             "use target='tool'")
     given = previous is not None
-    previous = arm._rest if previous is None else arm._angles(previous, "previous")
+    previous = arm._rest if previous is None else arm._angles(previous, "previous", finite=False)  # finite: below
     shape = points.shape[:-1]
     if previous.shape[:-1] != shape:
         try:
@@ -150,8 +148,11 @@ def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: s
         angles, reached, distance, reach, ok = planar_ik.solve_points(
             *fixed, layout.zero, flat_points, flat_previous, given, side, target == "wrist", pitch_given, pitches)
     angles = angles.reshape(shape + (arm.n,))
-    if ok:  # every sample reached within the limits
+    if ok:  # every sample reached within the limits (the kernels report a value not finite as not ok)
         return angles
+    if not np.isfinite(points).all():
+        raise InputError("tool_position: contains NaN or infinity")
+    arm._angles(previous, "previous")
     reached, distance, reach = reached.reshape(shape), distance.reshape(shape), reach.reshape(shape + (2,))
     if layout.kind == "planar" and tool_pitch is None and target == "tool":  # every pitch tried: outside the shell?
         raise_unreachable(arm, points, *planar_ik.annulus(arm, layout.centre, points))

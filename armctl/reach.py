@@ -27,19 +27,49 @@ FREE, UP_ONLY, DOWN_ONLY = 0, 1, 2  # the elbow side in the kernels: searched, "
 
 
 @kernel
-def elbow_angles(upper, forearm, axis, distance):
-    """The two θ with |upper + R(axis, θ) forearm| = distance [m], and the (nearest, farthest)
-    distance the elbow reaches: upper = shoulder centre -> elbow joint, forearm = elbow joint ->
-    point in the elbow link frame. Out of reach the nearest bound's angle is given (the caller
-    raises)."""
+def elbow_shape(upper, forearm, axis):
+    """What sets the elbow angle θ for a distance, |upper + R(axis, θ) forearm|² = fixed + 2 rho
+    cos(θ - phi): (phi [rad], rho, fixed [m²]); upper = shoulder centre -> elbow joint, forearm =
+    elbow joint -> point in the elbow link frame [m]."""
     along = scale(dot(forearm, axis), axis)
     a, b = dot(upper, sub(forearm, along)), dot(upper, cross(axis, forearm))
-    rho = math.hypot(a, b)
-    fixed = dot(upper, upper) + dot(forearm, forearm) + 2.0 * dot(upper, along)
-    bounds = (math.sqrt(max(fixed - 2.0 * rho, 0.0)), math.sqrt(max(fixed + 2.0 * rho, 0.0)))
+    return math.atan2(b, a), math.hypot(a, b), dot(upper, upper) + dot(forearm, forearm) + 2.0 * dot(upper, along)
+
+
+@kernel
+def elbow_reach(shape):
+    """The (nearest, farthest) distance [m] an elbow of `elbow_shape` reaches."""
+    phi, rho, fixed = shape
+    return math.sqrt(max(fixed - 2.0 * rho, 0.0)), math.sqrt(max(fixed + 2.0 * rho, 0.0))
+
+
+@kernel
+def elbow_opening(shape, distance):
+    """cos and sin (>= 0) of the opening o with the elbow angles θ = phi ± o at the distance [m]
+    (clipped to the nearest bound out of reach)."""
+    phi, rho, fixed = shape
     cosine = min(max(0.5 * (distance * distance - fixed) / rho, -1.0), 1.0)
-    phi, opening = math.atan2(b, a), math.acos(cosine)
-    return (wrap(phi + opening), wrap(phi - opening)), bounds
+    return cosine, math.sqrt(1.0 - cosine * cosine)
+
+
+@kernel
+def elbow_angles(upper, forearm, axis, distance):
+    """The two θ with |upper + R(axis, θ) forearm| = distance [m], and the (nearest, farthest)
+    distance the elbow reaches (see `elbow_shape`). Out of reach the nearest bound's angle is
+    given (the caller raises)."""
+    shape = elbow_shape(upper, forearm, axis)
+    cosine, sine = elbow_opening(shape, distance)
+    opening = math.atan2(sine, cosine)
+    return (wrap(shape[0] + opening), wrap(shape[0] - opening)), elbow_reach(shape)
+
+
+@kernel
+def finite(values):
+    """True where every value of the (k,) array is finite."""
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
 
 
 @kernel
@@ -82,7 +112,8 @@ def evenly_spaced(first, span, count):
 
 ZOOM_ROUNDS = 2  # searches zoom in twice around the values that came closest to the limits
 ZOOM_CENTRES = 4  # how many of those values
-ZOOM_POINTS = 21  # values tried across ± one spacing around each
+ZOOM_POINTS = 9  # values tried across ± one spacing around each
+REFINE_ROUNDS = 4  # then the best value is refined by ± spacing/2, /4, /8, /16
 
 
 @kernel
@@ -99,14 +130,16 @@ def searcher(solve, bound=_no_bound):
     an argument could not be cached on disk; one made per `solve` can.)"""
 
     @kernel
-    def search(context, angles, reached, previous, lower, upper, values, zoom_rounds):
+    def search(context, angles, reached, previous, lower, upper, values, zoom_rounds, refine_rounds):
         """Retry a sample whose `angles` (n,) failed (not `reached`, or past a limit) with other
         values of the free parameter; gives (angles, reached).
 
-        values: (G,) evenly spaced first tries. If they still fail, values spanning ± one spacing
+        values: (G,) evenly spaced first tries. If they all fail, values spanning ± one spacing
         around the ZOOM_CENTRES values that passed the limits least are tried, `zoom_rounds`
-        times, so a narrow window of good values is not missed. The candidate reached and
-        within limits nearest `previous` wins.
+        times, so a narrow window of good values is not missed. Once one is valid, the best is
+        refined `refine_rounds` times: the values half as far on either side of it (halving
+        each round) replace it where nearer. The candidate reached and within limits nearest
+        `previous` wins.
         """
         if reached and not outside_limits(angles, lower, upper):
             return angles, reached
@@ -115,11 +148,12 @@ def searcher(solve, bound=_no_bound):
         for j in range(n):
             best[j] = into_limits(best[j], lower[j], upper[j])
         best_cost = candidate_cost(best, previous, lower, upper, reached)
+        best_value = np.nan
         trial = values
         spacing = abs(values[1] - values[0]) if len(values) > 1 else -1.0
         window = np.linspace(-1.0, 1.0, ZOOM_POINTS)
         tried = np.empty(n)
-        for zoom in range(zoom_rounds + 1):
+        for zoom in range(zoom_rounds + 1 + refine_rounds):
             count = len(trial)
             excess, bounds = np.empty(count), np.empty(count)
             for g in range(count):
@@ -136,8 +170,17 @@ def searcher(solve, bound=_no_bound):
                 hit_any = hit_any or hit
                 cost = candidate_cost(tried, previous, lower, upper, hit)
                 if cost < best_cost:
-                    best[:], best_cost = tried, cost
-            if zoom == zoom_rounds or spacing < 0.0 or best_cost < 1e6:
+                    best[:], best_cost, best_value = tried, cost, trial[g]
+            if spacing < 0.0:
+                break
+            if best_cost < 1e6:  # valid: refine around the best
+                if refine_rounds == 0:
+                    break
+                refine_rounds -= 1
+                spacing *= 0.5
+                trial = np.array([best_value - spacing, best_value + spacing])
+                continue
+            if zoom >= zoom_rounds:
                 break
             centres = trial[np.argsort(excess, kind="mergesort")[:ZOOM_CENTRES]]
             trial = np.empty(ZOOM_POINTS * len(centres))
