@@ -55,6 +55,21 @@ def test_targets_the_solver_cannot_use_are_refused_with_what_is_wrong(six, targe
                 for name, value in {**ok, **target}.items()}, frame="world", sequence=False)
 
 
+@pytest.mark.parametrize("name", ["armctl-4", "armctl-6", "openmanipulator-x"])
+@pytest.mark.parametrize("bad, message", [("point", "tool_position: contains NaN or infinity"),
+                                          ("previous", "previous: contains NaN or infinity")])
+def test_position_targets_not_finite_are_refused_even_one_in_a_batch(name, bad, message):
+    # the kernels check every sample and the wrapper words the error only then
+    arm = Arm.from_config(name)
+    previous = np.zeros((3, arm.n))
+    points = arm.fk(np.full((3, arm.n), 0.2)).tool_position
+    (points if bad == "point" else previous)[1, -1] = np.nan if name != "armctl-6" else np.inf
+    with pytest.raises(InputError, match=message):
+        arm.ik_position(points, previous)
+    with pytest.raises(InputError, match=message):
+        arm.ik_position(points[1], previous[1])
+
+
 def test_a_quaternion_of_any_finite_scale_is_its_rotation(six):
     q = rotation.normalize([0.9, 0.1, -0.3, 0.2])
     expected = six.ik({"shoulder": q}).angles

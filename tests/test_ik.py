@@ -10,12 +10,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from armctl import rotation
+from armctl import planar_ik, rotation, spherical_ik
 from armctl.chain import chain_rotation
 from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
 from armctl.errors import JointLimitError, PlanningError, ShapeError, UnreachableError
 from armctl.group_ik import davenport_branches
 from armctl.kinematics import GIMBAL_TOLERANCE, Arm
+from armctl.position_ik import position_layout
+from armctl.reach import DOWN_ONLY, UP_ONLY
 
 
 def wrap(angle):
@@ -366,6 +368,70 @@ def test_ik_position_from_a_random_start_searches_the_redundancy(name):
     solved = arm.ik_position(points, starts)
     assert np.max(np.linalg.norm(arm.fk(solved).tool_position - points, axis=-1)) <= 1e-9
     assert np.all((solved >= arm.lower) & (solved <= arm.upper))
+
+
+def _best_over_a_fine_grid(arm: Arm, point, previous, count: int = 720) -> float:
+    """The least squared distance from `previous` of any solution within the limits, over `count`
+    tool pitches (planar) or swivels (spherical) and both elbow sides: the layout kernel's closed
+    form at each fixed value (the entry `ik_position` uses, without its search or errors)."""
+    layout = position_layout(arm)
+    values = np.linspace(-np.pi, np.pi, count, endpoint=False)
+    points, starts = np.repeat(point[None], count, 0), np.repeat(previous[None], count, 0)
+    fixed = (arm.axes, arm.origins, arm.tool, arm.lower, arm.upper)
+    best = np.inf
+    for side in (UP_ONLY, DOWN_ONLY):
+        if layout.kind == "planar":
+            angles, reached = planar_ik.solve_points(*fixed, layout.zero, points, starts, True, side, False, True,
+                                                     values)[:2]
+        else:
+            angles, reached = spherical_ik.solve_points(*fixed, layout.centre, layout.zero, layout.elbow, points,
+                                                        starts, True, values, side, False)[:2]
+        valid = reached & np.all((angles >= arm.lower) & (angles <= arm.upper), axis=-1)
+        if valid.any():
+            best = min(best, float(np.min(np.sum((angles[valid] - previous) ** 2, axis=-1))))
+    return best
+
+
+def _default_is_valid(arm: Arm, point, previous) -> bool:
+    """Whether the default free parameter (the tool pitch or the elbow swivel of `previous`) gives a
+    solution within the limits, so that `ik_position` does not search."""
+    if position_layout(arm).kind == "planar":
+        parameters = {"tool_pitch": previous[1:].sum(), "elbow": None}
+    else:
+        centre = position_layout(arm).centre
+        line = (point - centre) / np.linalg.norm(point - centre)
+        up = np.array([0, 0, 1.0]) - line[2] * line
+        up /= np.linalg.norm(up)
+        elbow = arm.fk(previous).link_positions[3] - centre
+        parameters = {"swivel": math.atan2(np.cross(line, up) @ elbow, up @ elbow), "elbow": "up"}
+    try:
+        arm.ik_position(point, previous, **parameters)
+    except (JointLimitError, UnreachableError):
+        return False
+    return True
+
+
+@pytest.mark.parametrize("name", ["armctl-4", "openmanipulator-x"])
+def test_ik_position_search_comes_within_reach_of_the_nearest_solution(name):
+    # Where the default fails, the search (a coarse grid, refined around its best) against the best
+    # of 720 values: 70 % of answers within 0.01 rad² of it, the median within 1e-3 rad² (the
+    # unrefined grid search before it: 39 % and 0.023 on armctl-4, 62 % and 0.005 on the other).
+    # (It is not a global search: a window narrower than the grid next to `previous` can be missed.)
+    arm = Arm.from_config(name)
+    rng = np.random.default_rng(3)
+    points = arm.fk(rng.uniform(arm.lower, arm.upper, size=(300, arm.n))).tool_position
+    starts = rng.uniform(arm.lower, arm.upper, size=(300, arm.n))
+    excess = []
+    for point, start in zip(points, starts):
+        if _default_is_valid(arm, point, start):
+            continue
+        answer = np.sum((arm.ik_position(point, start) - start) ** 2)
+        excess.append(answer - _best_over_a_fine_grid(arm, point, start))
+    excess = np.array(excess)
+    assert len(excess) >= 10
+    # (near a limit the search, refining towards it, can come nearer than the fine grid)
+    assert np.median(excess) <= 1e-3
+    assert np.mean(excess <= 1e-2) >= 0.7
 
 
 def test_ik_position_from_rest_with_swivel_zero_keeps_the_elbow_up(four):
