@@ -24,7 +24,7 @@ import numpy as np
 from armctl.branch_choice import choose, hold_first, outside_limits, relabel, unwrap
 from armctl.compiled import kernel
 from armctl.errors import PlanningError
-from armctl.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, length, qmul,
+from armctl.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, finite, length, qmul,
                                quat_angle, rotate, row3, unit3, unit4, vec3, wrap)
 
 PERPENDICULAR_TOLERANCE = 1e-9  # |cos| between axes that counts as perpendicular
@@ -148,6 +148,7 @@ def twist(q, axis):
 # -- a whole group, over paths -----------------------------------------------------------------
 
 ORIENTATION, DIRECTION = 1, 2  # what a group's target is (0: none given)
+PREVIOUS_NOT_FINITE = -2  # `solve_arm`'s bad group when `previous` holds a NaN or infinity
 
 
 @kernel
@@ -235,8 +236,8 @@ def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, p
 def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous, world, tolerance):
     """Every group of an arm with joint axes (n, 3) and limits [lower, upper] (n,), in chain
     order: joint angles (M, N, n) [rad], residual and singular flags (G, M, N), singular counts
-    (G,), the first group whose target is zero or not finite (-1: none) and whether every angle
-    is within the limits.
+    (G,), the first group whose target is zero or not finite (-1: none; PREVIOUS_NOT_FINITE:
+    `previous` is not) and whether every angle is within the limits.
 
     Group g has joints firsts[g] .. firsts[g] + sizes[g] - 1 and link direction links[g] (3,);
     kinds[g]: 0 (not given: its joints keep `previous`), ORIENTATION (targets[g] (M, N, 4)
@@ -248,11 +249,13 @@ def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous
     """
     groups, rows, samples, n = firsts.shape[0], targets.shape[1], targets.shape[2], axes.shape[0]
     angles = np.empty((rows, samples, n))
-    for m in range(rows):
-        for s in range(samples):
-            angles[m, s] = previous[m]
     residual, singular = np.zeros((groups, rows, samples)), np.zeros((groups, rows, samples), np.bool_)
     held, within = np.zeros(groups, np.int64), True
+    for m in range(rows):
+        if not finite(previous[m]):
+            return angles, residual, singular, held, PREVIOUS_NOT_FINITE, False
+        for s in range(samples):
+            angles[m, s] = previous[m]
     for g in range(groups):
         if kinds[g] == 0:
             continue

@@ -31,7 +31,8 @@ from armctl import rotation
 from armctl.chain import chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec, find_arm, load_arm
 from armctl.errors import InputError, JointLimitError, PlanningError, QuaternionError, ShapeError
-from armctl.group_ik import DIRECTION, ORIENTATION, check_davenport_axes, check_pointing, default_pointing, solve_arm
+from armctl.group_ik import (DIRECTION, ORIENTATION, PREVIOUS_NOT_FINITE, check_davenport_axes, check_pointing,
+                             default_pointing, solve_arm)
 
 log = logging.getLogger(__name__)
 
@@ -227,7 +228,7 @@ class Arm:
         shape, targets = self._orientations(orientations)
         rows_shape = shape[:-1] if sequence and shape else shape
         steps = shape[-1] if sequence and shape else 1
-        previous = self._rest if previous is None else self._angles(previous, "previous")
+        previous = self._rest if previous is None else self._angles(previous, "previous", finite=False)  # kernel
         if previous.shape[:-1] != rows_shape:
             try:
                 previous = np.broadcast_to(previous, rows_shape + (self.n,))
@@ -245,6 +246,8 @@ class Arm:
         angles, residual, singular, held, bad, within = solve_arm(
             self.axes, self.lower, self.upper, self._firsts, self._sizes, self._links, kinds, packed,
             np.ascontiguousarray(previous.reshape(rows, self.n)), frame == "world", gimbal_tolerance)
+        if bad == PREVIOUS_NOT_FINITE:
+            self._angles(previous, "previous")  # raises
         if bad >= 0:
             name = list(self.groups)[bad]
             self._target(name, targets[name])  # raises, naming what is wrong with it
@@ -257,8 +260,8 @@ class Arm:
         angles = angles.reshape(shape + (self.n,))
         if check_limits and not (within and len(given) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
-        return IKSolution(angles, {name: residual[g].reshape(shape) for g, name in given},
-                          {name: singular[g].reshape(shape) for g, name in given})
+        residual, singular = residual.reshape((-1,) + shape), singular.reshape((-1,) + shape)
+        return IKSolution(angles, {name: residual[g] for g, name in given}, {name: singular[g] for g, name in given})
 
     def _orientations(self, orientations) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:
         """(leading shape, {group: targets}): quaternions (..., 4), for S2 groups also directions

@@ -20,8 +20,8 @@ import numpy as np
 from armctl.branch_choice import candidate_cost, into_limits, outside_limits
 from armctl.compiled import kernel
 from armctl.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, UP_ONLY, ZOOM_ROUNDS, elbow_opening,
-                          elbow_reach, elbow_shape, evenly_spaced, finite, miss, searcher, within)
-from armctl.scalar_ops import across, angle_about, cross, dot, length, rotate_about, row3, sub, unit, vec3, wrap
+                          elbow_reach, elbow_shape, evenly_spaced, miss, searcher, within)
+from armctl.scalar_ops import across, angle_about, cross, dot, finite, length, rotate_about, row3, sub, unit, vec3, wrap
 
 if TYPE_CHECKING:
     from armctl.kinematics import Arm

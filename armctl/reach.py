@@ -64,15 +64,6 @@ def elbow_angles(upper, forearm, axis, distance):
 
 
 @kernel
-def finite(values):
-    """True where every value of the (k,) array is finite."""
-    for value in values:
-        if not math.isfinite(value):
-            return False
-    return True
-
-
-@kernel
 def within(bounds, distance):
     """True where the distance [m] lies in [nearest, farthest] (with a relative slack)."""
     slack = GEOMETRY_TOLERANCE * (1.0 + bounds[1])

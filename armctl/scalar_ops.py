@@ -74,6 +74,15 @@ def across(v, direction):
 
 
 @kernel
+def finite(values):
+    """True where every value of the (k,) array is finite."""
+    for value in values:
+        if not math.isfinite(value):
+            return False
+    return True
+
+
+@kernel
 def wrap(angle):
     """The angle wrapped to (-π, π]."""
     return math.pi - (math.pi - angle) % TWO_PI

@@ -20,9 +20,9 @@ from armctl.chain import joint_position
 from armctl.compiled import kernel
 from armctl.group_ik import davenport, solve_group
 from armctl.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, ZOOM_ROUNDS, elbow_angles, evenly_spaced,
-                          finite, miss, searcher, within)
-from armctl.scalar_ops import (across, add, axis_angle, cross, dot, from_frames, length, qmul, rotate_about, row3,
-                               scale, sub, unit, vec3, wrap)
+                          miss, searcher, within)
+from armctl.scalar_ops import (across, add, axis_angle, cross, dot, finite, from_frames, length, qmul, rotate_about,
+                               row3, scale, sub, unit, vec3, wrap)
 
 POSITION_GIMBAL_TOLERANCE = 1e-9  # [rad] hold the yaw only this close to lock, so the point is exact
 SWIVEL_SEARCH = 12  # swivel angles tried when the default one passes a limit

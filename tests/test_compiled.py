@@ -70,6 +70,16 @@ def test_position_targets_not_finite_are_refused_even_one_in_a_batch(name, bad, 
         arm.ik_position(points[1], previous[1])
 
 
+def test_a_start_not_finite_is_refused_by_the_orientation_ik(six):
+    asked = six.group_orientations(np.full((4, 6), 0.1))
+    previous = np.zeros((4, 6))
+    previous[2, 3] = np.nan
+    with pytest.raises(InputError, match="previous: contains NaN or infinity"):
+        six.ik(asked, previous, sequence=False)
+    with pytest.raises(InputError, match="previous: contains NaN or infinity"):
+        six.ik({"shoulder": asked["shoulder"][0]}, [0, 0, 0, np.inf, 0, 0])
+
+
 def test_a_quaternion_of_any_finite_scale_is_its_rotation(six):
     q = rotation.normalize([0.9, 0.1, -0.3, 0.2])
     expected = six.ik({"shoulder": q}).angles
