@@ -107,7 +107,7 @@ def _planar_context(axes, origins, tool, lower, upper, zero, point, previous, wr
 def _wrist_at(context, tool_pitch, turn):
     """The wrist joint from the pitch joint in the plane (complex) [m] for a tool pitch [rad], facing
     (turn 0) or reaching back (1)."""
-    tool, facing, wrist_target = context[7], context[11], context[3]
+    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
     target = facing[turn][1]
     return target if wrist_target else target - _turn(tool_pitch) * tool
 
@@ -156,13 +156,21 @@ def _pitch_bound(context, tool_pitch):
     """Every candidate for a tool pitch is at least this far from `previous`: the least waist move
     squared, plus, as its three pitch angles add up to the tool pitch (+ 2πk), by Cauchy–Schwarz
     (wrapped Δ sum)² / 3."""
-    previous, wrist_target, yaw_floor = context[2], context[3], context[12]
+    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, yaw_floor = context
     if wrist_target:  # the hand is held: the tool pitch plays no part
         return yaw_floor
     return yaw_floor + wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
 
 
 _search_pitch = searcher(_planar_solve, _pitch_bound)
+
+
+@kernel
+def _facing_reach(context, tool_pitch):
+    """Facing the target with a tool pitch [rad]: the wrist's distance from the pitch joint and the
+    (nearest, farthest) the elbow reaches [m], for an error."""
+    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
+    return abs(_wrist_at(context, tool_pitch, 0)), reach
 
 
 @kernel
@@ -183,12 +191,15 @@ def solve_points(axes, origins, tool, lower, upper, zero, points, previous, give
             ok = False
             continue
         before = previous[s]
-        pitch = (pitches[s] if pitches.shape[0] > 1 else pitches[0]) if pitch_given else (before[1] + before[2] + before[3] if given else 0.0)
+        if pitch_given:
+            pitch = pitches[s] if pitches.shape[0] > 1 else pitches[0]
+        else:  # the default: that of `previous`, else level
+            pitch = before[1] + before[2] + before[3] if given else 0.0
         context = _planar_context(axes, origins, tool, lower, upper, zero, points[s], before, wrist_target,
                                   first_sides)
         solved, hit, _ = _planar_solve(context, pitch)
         if searched or elbow == FREE:
-            wider = _planar_context(axes, origins, tool, lower, upper, zero, points[s], before, wrist_target, elbow)
+            wider = context[:4] + (elbow,) + context[5:]  # the same, with the elbow side(s) asked for
             values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
             solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS, REFINE_ROUNDS)
         angles[s], reached[s] = solved, hit
@@ -196,8 +207,7 @@ def solve_points(axes, origins, tool, lower, upper, zero, points, previous, give
             distance[s], bounds[s, 0], bounds[s, 1] = 0.0, 0.0, 0.0  # nothing to report
         else:  # the facing solution's reach, to report
             ok = False
-            distance[s] = abs(_wrist_at(context, pitch, 0))
-            bounds[s, 0], bounds[s, 1] = context[10]
+            distance[s], (bounds[s, 0], bounds[s, 1]) = _facing_reach(context, pitch)
     return angles, reached, distance, bounds, ok
 
 

@@ -5,8 +5,8 @@ angle follows from the distance |target - C|; the shoulder orientation points th
 target, with the swivel angle ψ of the elbow about the line C -> target as the free
 parameter, and is decomposed by the 3-joint IK (`group_ik.solve_group`). Joints after the
 elbow (a wrist) keep their `previous` angles; for a tool target the first of them is searched
-where the held wrist cannot reach the point or no swivel puts it within the limits. Entry: `solve_points`, called by
-`armctl.position_ik.ik_position`. Points world frame [m], angles [rad].
+where the held wrist cannot reach the point or no swivel puts it within the limits. Entry:
+`solve_points`, called by `armctl.position_ik.ik_position`. Points world frame [m], angles [rad].
 """
 
 from __future__ import annotations
@@ -106,8 +106,8 @@ def _elbow_links(axes, e, upper_arm, forearm, line, bends, previous):
         if length(link_side) < GEOMETRY_TOLERANCE:
             link_side = cross(link, axis)
         thetas[b] = theta
-        rotations[b, 0], rotations[b, 1], rotations[b, 2], rotations[b, 3] = from_frames(world, _frame(link_line,
-                                                                                                      link_side))
+        link_frame = _frame(link_line, link_side)
+        rotations[b, 0], rotations[b, 1], rotations[b, 2], rotations[b, 3] = from_frames(world, link_frame)
     return thetas, rotations
 
 
