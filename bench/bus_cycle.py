@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PortHandler, Protocol2PacketHandler
 
-from armctl.config.arm import find_arm, load_arm
-from armctl.hardware.dynamixel import PRESENT_LENGTH, PRESENT_START, DynamixelBackend
+from armctl.config import find_arm, load_arm
+from armctl.hardware.dynamixel.backend import PRESENT_LENGTH, PRESENT_START, DynamixelBackend
 
 PRESETS = ("armctl-4", "armctl-6")
 BAUDS = (57_600, 1_000_000, 4_000_000)

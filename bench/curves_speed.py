@@ -21,7 +21,7 @@ import argparse
 import numpy as np
 
 from armctl import rotation
-from armctl.trajectory import OrientationPath
+from armctl.trajectory.paths import OrientationPath
 from bench import Row, best_seconds, format_table, write_results
 
 KEYFRAMES = 20

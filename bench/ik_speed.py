@@ -30,7 +30,7 @@ import numpy as np
 
 from armctl import rotation
 from armctl.errors import ArmctlError
-from armctl.kinematics import Arm
+from armctl.kinematics.arm import Arm
 from bench import best_seconds, write_results
 
 PRESETS = ("armctl-4", "armctl-6", "openmanipulator-x")

@@ -1,7 +1,7 @@
 """Control-loop overhead per cycle, excluding the backend, and the real-time factor of a demo.
 
 For armctl-4 and armctl-6, the wave demo (configs/waypoints/wave.yaml, planned by
-`armctl.planner.plan`) is run by `armctl.controller.run` on `MujocoBackend`, headless, with
+`armctl.planning.planner.plan`) is run by `armctl.control.loop.run` on `MujocoBackend`, headless, with
 a CSV run log, in the same process:
 
 - ``loop``: the controller's own time per cycle outside backend calls (clamps, tracking
@@ -29,13 +29,13 @@ from pathlib import Path
 
 import numpy as np
 
-from armctl.config.arm import find_arm, load_arm
+from armctl.config import find_arm, load_arm
 from armctl.config.waypoints import load_waypoints
-from armctl.controller import cycle_times, run
+from armctl.control.loop import cycle_times, run
 from armctl.errors import HardwareError
-from armctl.hardware.mujoco import MujocoBackend
-from armctl.kinematics import Arm
-from armctl.planner import plan
+from armctl.hardware.mujoco.backend import MujocoBackend
+from armctl.kinematics.arm import Arm
+from armctl.planning.planner import plan
 from bench import write_results
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,7 @@ reference on near-identical pairs (1e-15…1e-9 rad apart), near-half-turn pairs
 angle within 1e-9 of π) and near-antipodal quaternions (q1 ≈ -q0).
 
 Targets: (a) ≥ 1.5 × numpy-quaternion's ``slerp_vectorized``; accuracy ≤ 1e-15 rad.
-``reference_slerp`` / ``reference_error`` are also the reference of tests/test_rotation.py.
+``reference_slerp`` / ``reference_error`` are also the reference of tests/rotation/test_rotation.py.
 """
 
 from __future__ import annotations

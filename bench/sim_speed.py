@@ -22,9 +22,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from armctl.config.arm import find_arm, load_arm
-from armctl.hardware.mujoco import MujocoBackend
-from armctl.hardware.mujoco_model import build_model
+from armctl.config import find_arm, load_arm
+from armctl.hardware.mujoco.backend import MujocoBackend
+from armctl.scene.model import build_model
 
 PRESETS = ("armctl-4", "armctl-6", "openmanipulator-x")
 SIM_SECONDS = 10.0

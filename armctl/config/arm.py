@@ -15,8 +15,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from armctl.hardware.dynamixel_table import MODELS_BY_NAME
-from armctl.hardware.servo_units import radians_to_ticks
+from armctl.dynamixel.table import MODELS_BY_NAME
+from armctl.dynamixel.units import radians_to_ticks
 
 GROUPS = ("shoulder", "elbow", "wrist")
 MAX_GROUP_JOINTS = 3  # a 3-joint group reaches every orientation; more would be redundant
@@ -148,7 +148,7 @@ class ServoSpec:
     """The servo that drives one joint."""
 
     id: int  # bus id, 0..252
-    model: str  # e.g. "XM430-W350", a key of armctl.hardware.dynamixel_table.MODELS_BY_NAME
+    model: str  # e.g. "XM430-W350", a key of armctl.dynamixel.table.MODELS_BY_NAME
     offset: float = 0.0  # [rad] joint angle 0 sits at the centre tick plus this offset
     direction: int = 1  # +1, or -1 to mirror the servo's sense
 
@@ -320,16 +320,3 @@ class ArmSpec(_ValueEquality):
                 return joint
         raise KeyError(f"arm {self.name} has no joint {name!r}; it has: {', '.join(self.joint_names)}")
 
-
-def load_arm(path: str | Path) -> ArmSpec:
-    """Read and validate an arm file; ConfigError listing every problem (file:line: field: ...)."""
-    from armctl.config import arm_file  # the parser builds these types, so it imports late
-
-    return arm_file.load_arm(path)
-
-
-def find_arm(name_or_path: str | Path) -> Path:
-    """A preset name ("armctl-4") -> its packaged file; a path -> itself (see arm_file.find_arm)."""
-    from armctl.config import arm_file
-
-    return arm_file.find_arm(name_or_path)

@@ -19,19 +19,19 @@ from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems,
                                     choice, integer, number, numbers, read_yaml, sequence, text)
 from armctl.errors import ConfigError, ConfigProblem
 from armctl.resources import data_dir
-from armctl.hardware.dynamixel_table import MODELS_BY_NAME
+from armctl.dynamixel.table import MODELS_BY_NAME
 
 PRESET_SUFFIX = ".yaml"
 _FILE_UNITS = AngleUnit("", 1.0)  # shows a file's own numbers when its `units` is unusable
 
 
-def load_arm(path: str | Path) -> ArmSpec:
-    """Read and validate the arm file at `path`.
+def load_arm(name_or_path: str | Path) -> ArmSpec:
+    """Read and validate an arm file: a path, or a preset name ("armctl-4", see `find_arm`).
 
     Raises ConfigError whose `problems` list every problem in the file, each with the
     file, the 1-based line, the dotted field and what was expected.
     """
-    path = Path(path)
+    path = find_arm(name_or_path)
     problems = Problems(str(path))
     spec = _read_arm(read_yaml(path), problems, path)
     problems.raise_if_any()

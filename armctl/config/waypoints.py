@@ -2,7 +2,7 @@
 
 A waypoint file is read into a `WaypointFile`; quaternions are normalised (w, x, y, z)
 and angles radians, whatever `units` the file used. What needs the arm (group names,
-joint limits, reachability) is checked by the planner, `armctl.planner.plan`, which
+joint limits, reachability) is checked by the planner, `armctl.planning.planner.plan`, which
 names the waypoint and its line. The format is documented in docs/waypoint-files.md.
 """
 

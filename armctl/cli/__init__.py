@@ -1,0 +1,61 @@
+"""The `armctl` command line: a thin layer over the Python API. Only the CLI prints.
+
+One module per subcommand, each defining ``NAME``, ``HELP``, ``add_arguments(parser)`` and
+``run(args) -> int`` (the exit code); `common` holds what they share. The CLI may import
+every other part of armctl; nothing imports the CLI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from armctl import __version__
+
+COMMANDS = ("run", "plan", "check", "scan", "emulate")
+
+
+def _command_modules():
+    for name in COMMANDS:
+        try:
+            yield importlib.import_module(f"armctl.cli.{name}")
+        except ModuleNotFoundError as e:
+            if e.name != f"armctl.cli.{name}":
+                raise  # a real missing dependency inside the command: let it show
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="armctl",
+        description="Drive a Dynamixel robot arm through orientation waypoints "
+        "(slerp planning, closed-form IK, MuJoCo simulation).",
+        epilog="exit codes: 0 success, 1 runtime fault (motion stopped safely), 2 bad input",
+    )
+    parser.add_argument("--version", action="version", version=f"armctl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in _command_modules():
+        command = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        module.add_arguments(command)
+        command.set_defaults(handler=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return args.handler(args)
+    except BrokenPipeError:  # e.g. `armctl plan ... | head`: the reader left; not an error of ours
+        sys.stderr.close()
+        return 0
+    except KeyboardInterrupt:  # Ctrl-C before anything moved (a running arm is stopped by `run`)
+        print("armctl: interrupted", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

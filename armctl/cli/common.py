@@ -1,0 +1,80 @@
+"""What the subcommands share: finding and loading the files, and turning errors into exit codes."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from pathlib import Path
+
+from armctl.kinematics.compiled import announce_first_compile
+from armctl.config.arm_file import find_arm, load_arm
+from armctl.config.waypoints import WaypointFile, load_waypoints
+from armctl.resources import data_dir
+from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError
+
+EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
+DEMO_SUFFIX = ".yaml"
+
+
+def demos_dir() -> Path:
+    """The packaged demo waypoint files (configs/waypoints in the repository)."""
+    return data_dir("configs") / "waypoints"
+
+
+def find_waypoints(name_or_path: str) -> Path:
+    """A waypoint file path, or the name of a packaged demo ("wave") -> its path."""
+    given = Path(name_or_path)
+    if given.exists() or given.suffix in (".yaml", ".yml") or len(given.parts) > 1:
+        return given
+    demo = demos_dir() / f"{name_or_path}{DEMO_SUFFIX}"
+    if demo.is_file():
+        return demo
+    demos = ", ".join(sorted(p.stem for p in demos_dir().glob(f"*{DEMO_SUFFIX}")))
+    raise ConfigError(ConfigProblem(name_or_path, None, "", f"no such waypoint file or demo (demos: {demos})"))
+
+
+def load_job(waypoints: str, arm_override: str | None):
+    """(WaypointFile, ArmSpec) for a command line: the waypoint file names its arm; --arm overrides."""
+    job: WaypointFile = load_waypoints(find_waypoints(waypoints))
+    arm_name = arm_override or job.arm
+    if arm_name is None:
+        raise ConfigError(ConfigProblem(str(job.path), None, "arm",
+                                        "the file names no arm; add `arm: <file or preset>` or pass --arm"))
+    spec = load_arm(find_arm(arm_name))
+    announce_first_compile(*_kernels_for(job, spec))  # planning is next: say why a first run pauses
+    return job, spec
+
+
+def _kernels_for(job: WaypointFile, spec) -> tuple[str, ...]:
+    """The compiled kernels planning `job` on the arm `spec` runs (see `armctl.kinematics.compiled`)."""
+    kernels = ("group_ik.solve_arm", "chain._poses")
+    if any(waypoint.tool for waypoint in job.waypoints):
+        from armctl.kinematics.arm import Arm
+        from armctl.kinematics.position_ik import position_layout
+
+        try:
+            kernels += (f"{position_layout(Arm(spec)).kind}_ik.solve_points",)
+        except ArmctlError:  # no position IK for this arm: planning says so
+            pass
+    return kernels
+
+
+def setup_logging(verbose: bool = False) -> None:
+    """Library warnings (e.g. a quaternion normalised) go to stderr as `armctl: warning: ...`."""
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("armctl: %(levelname)s: %(message)s"))
+    root = logging.getLogger("armctl")
+    root.handlers[:] = [handler]
+    root.setLevel(logging.INFO if verbose else logging.WARNING)
+    root.propagate = False
+
+
+def report(error: BaseException) -> int:
+    """Print an error for people; its exit code (2 bad input, 1 fault)."""
+    if isinstance(error, HardwareError):
+        print(f"armctl: fault: {error}", file=sys.stderr)
+        return EXIT_FAULT
+    if isinstance(error, ArmctlError):
+        print(f"{error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    raise error

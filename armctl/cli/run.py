@@ -1,0 +1,148 @@
+"""`armctl run WAYPOINTS`: plan, then execute in simulation (default) or on servos (--port)."""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+import numpy as np
+
+from armctl.cli.common import EXIT_FAULT, EXIT_OK, load_job, report, setup_logging
+from armctl.errors import ArmctlError, HardwareError
+
+NAME = "run"
+HELP = "plan and execute a waypoint file: in MuJoCo simulation by default, on Dynamixel servos with --port"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("waypoints", metavar="WAYPOINTS", help="waypoint file, or a demo name (e.g. wave)")
+    parser.add_argument("--arm", help="arm file or preset (overrides the waypoint file's `arm:`)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--sim", action="store_true", help="run in MuJoCo simulation (the default)")
+    where.add_argument("--port", metavar="DEV", help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0")
+    parser.add_argument("--baud", type=int, metavar="N", help="bus baud rate (default: the arm file's)")
+    parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="control rate (default 100)")
+    parser.add_argument("--log", metavar="FILE", help="CSV run log: t, <joint>_cmd, <joint>_meas [rad]")
+    parser.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
+    parser.add_argument("--viewer", action="store_true", help="show the MuJoCo viewer (needs a display)")
+    parser.add_argument("--snapshot", metavar="PNG", help="render the final pose offscreen (simulation)")
+    parser.add_argument("--hold", action="store_true", help="keep torque on at the end (default: torque off)")
+    parser.add_argument("--tracking-error", type=float, default=15.0, metavar="DEG",
+                        help="fault when |command - measured| of a joint stays above this (default 15)")
+    parser.add_argument("--tracking-time", type=float, default=0.2, metavar="S",
+                        help="... for longer than this many seconds (default 0.2)")
+    rehearse = parser.add_argument_group("rehearsing faults in simulation")
+    rehearse.add_argument("--sim-weak-joint", action="append", default=[], metavar="JOINT=NM",
+                          help="the joint's servo gives at most NM newton-metres (repeatable)")
+    rehearse.add_argument("--sim-block-joint", action="append", default=[], metavar="JOINT=LO:HI",
+                          help="an obstacle stops the joint outside [LO, HI] degrees (repeatable)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="say what the planner adjusted")
+
+
+def make_backend(args, spec):
+    """The backend the arguments ask for; nothing is connected yet."""
+    if args.port:
+        from armctl.hardware.dynamixel.backend import DynamixelBackend
+
+        return DynamixelBackend(spec, args.port, baudrate=args.baud,
+                                hold_on_close=args.hold or not spec.torque_off_on_exit)
+    from armctl.hardware.mujoco.backend import MujocoBackend
+
+    return MujocoBackend(spec, realtime=args.realtime, viewer=args.viewer)
+
+
+def _rehearsed_faults(args, joint_names) -> list[tuple[str, str, tuple[float, ...]]]:
+    """[(kind, joint, values)] from --sim-weak-joint / --sim-block-joint; ArmctlError if malformed."""
+    faults = []
+    for kind, given, count in (("weak", args.sim_weak_joint, 1), ("block", args.sim_block_joint, 2)):
+        for item in given:
+            joint, _, values = item.partition("=")
+            try:
+                numbers = tuple(float(v) for v in values.split(":"))
+            except ValueError:
+                numbers = ()
+            if joint not in joint_names or len(numbers) != count:
+                form = "JOINT=NM" if kind == "weak" else "JOINT=LO:HI"
+                raise ArmctlError(f"--sim-{kind}-joint {item}: expected {form} with JOINT one of "
+                                  f"{', '.join(joint_names)}")
+            faults.append((kind, joint, numbers))
+    return faults
+
+
+def _apply_faults(backend, faults) -> None:
+    for kind, joint, values in faults:
+        if kind == "weak":
+            backend.set_force_limit(joint, values[0])
+        else:
+            backend.block_joint(joint, math.radians(values[0]), math.radians(values[1]))
+
+
+def run(args) -> int:
+    from armctl.control.loop import SafetyLimits
+    from armctl.control.loop import run as execute
+    from armctl.kinematics.arm import Arm
+    from armctl.planning.planner import plan
+    from armctl.control.progress import progress_for
+
+    setup_logging(args.verbose)
+    if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
+    if not args.rate > 0:
+        print(f"armctl: --rate must be positive, got {args.rate:g}", file=sys.stderr)
+        return 2
+    try:  # everything that can be refused is refused here, before a backend exists
+        job, spec = load_job(args.waypoints, args.arm)
+        arm = Arm.from_config(spec)
+        planned = plan(job, arm)
+        faults = _rehearsed_faults(args, spec.joint_names)
+        if faults and args.port:
+            raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
+        limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
+                              torque_off_on_exit=False if args.hold else None)
+    except (ArmctlError, ValueError) as e:
+        return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
+    backend = make_backend(args, spec)
+    try:
+        backend.connect()
+        _apply_faults(backend, faults)
+        present = np.asarray(backend.read().position, dtype=float)
+        if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
+            planned = plan(job, arm, start=present)  # begin with a move from where the arm is
+        summary = execute(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
+                          limits=limits, progress=progress_for(sys.stdout, planned.duration))
+    except KeyboardInterrupt as e:
+        backend.close()  # already closed by the controller once it ran; here for Ctrl-C before that
+        if hasattr(e, "summary"):
+            print(e.summary.render())
+        print("armctl: interrupted (Ctrl-C): motion stopped, torque policy applied", file=sys.stderr)
+        return EXIT_FAULT
+    except Exception as e:  # a fault, a refusal, or a failure of the backend itself
+        backend.close()
+        if hasattr(e, "summary"):
+            print(e.summary.render())
+        if not isinstance(e, ArmctlError):
+            e = HardwareError(f"the backend failed: {type(e).__name__}: {e}")
+        code = report(e)
+        if isinstance(e, HardwareError):
+            held = args.hold or not spec.torque_off_on_exit
+            print(f"armctl: motion stopped; torque {'held' if held else 'off'}", file=sys.stderr)
+        return code
+    print(f"{job.path.name} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
+    print(summary.render())
+    if args.snapshot:
+        try:
+            snapshot(spec, planned.keyframes[-1].angles, args.snapshot)
+            print(f"wrote {args.snapshot}")
+        except HardwareError as e:
+            print(f"armctl: no snapshot: {e}", file=sys.stderr)
+    return EXIT_OK
+
+
+def snapshot(spec, angles, path: str) -> None:
+    """Render the arm at `angles` [rad] to a PNG with an offscreen MuJoCo context."""
+    from armctl.hardware.mujoco.backend import MujocoBackend
+
+    with MujocoBackend(spec) as sim:
+        sim.set_positions(angles)
+        sim.render_png(path)

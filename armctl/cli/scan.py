@@ -1,0 +1,60 @@
+"""`armctl scan`: find Dynamixel servos on a bus by broadcast ping at each baud rate asked.
+
+Prints one line per servo found: baud rate, id, model name, firmware version. On a
+pseudo-terminal (the virtual bus) the baud rate means nothing and every rate answers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from armctl.errors import HardwareError, InputError
+from armctl.hardware.dynamixel.bus import DynamixelBus
+from armctl.dynamixel.table import MODELS_BY_NUMBER
+
+NAME = "scan"
+HELP = "find servos on a bus: id, model, firmware (broadcast ping at each baud rate)"
+DEFAULT_BAUDS = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--port", required=True, metavar="DEV", help="serial device, e.g. /dev/ttyUSB0")
+    parser.add_argument("--baud", type=int, nargs="+", metavar="N",
+                        help="baud rates to try [bit/s] (default: %s)" % " ".join(map(str, DEFAULT_BAUDS)))
+
+
+def ping_all(bus: DynamixelBus) -> list[tuple[int, int, str, int]]:
+    """Broadcast ping on an open bus: (baud, id, model name, firmware) for every answer."""
+    rows = []
+    for servo_id, (number, firmware) in bus.broadcast_ping().items():
+        model = MODELS_BY_NUMBER.get(number)
+        rows.append((bus.baudrate, servo_id, model.name if model else f"model-{number}", firmware))
+    return rows
+
+
+def run(args: argparse.Namespace) -> int:
+    bauds = args.baud or DEFAULT_BAUDS
+    rows = []
+    for baud in bauds:
+        bus = DynamixelBus(args.port, baud)
+        try:
+            bus.open()
+        except (InputError, HardwareError) as e:  # bad baud, missing device, no permission, busy
+            print(f"armctl scan: {e}", file=sys.stderr)
+            return 2
+        try:
+            rows += ping_all(bus)
+        except HardwareError as e:
+            print(f"armctl scan: {e}", file=sys.stderr)
+            return 1
+        finally:
+            bus.close()
+    if not rows:
+        print(f"armctl scan: no servo answered on {args.port} at {', '.join(map(str, bauds))} bit/s; "
+              "check the power supply and cable, and that the servos speak Protocol 2.0", file=sys.stderr)
+        return 1
+    print(f"{'baud':>8}  {'id':>3}  {'model':<12}  firmware")
+    for baud, servo_id, model, firmware in rows:
+        print(f"{baud:>8}  {servo_id:>3}  {model:<12}  {firmware:>8}")
+    return 0

@@ -1,0 +1,226 @@
+"""The control table of one emulated Dynamixel servo and the rules a real one enforces.
+
+A `VirtualServo` holds the raw bytes of its model's control table and answers reads and
+writes with the Protocol 2.0 error a real X-series servo gives: Access error for read-only
+registers, undefined addresses, and EEPROM while torque is on; Data Range error outside a
+register's fixed range; Data Limit error outside a limit set by another register (Goal
+Position within the position limits in Position Control Mode, Goal Velocity within the
+Velocity Limit, ...); Data Length error for a write covering part of a register. A write
+is all or nothing. Motion is not modelled here: the bus feeds present values in with
+`set_present` and reads goals out with `goal_position`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+from armctl.dynamixel.table import DYNAMIC_LIMITS, EEPROM_END, Register, ServoModel
+from armctl.dynamixel.codec import ALERT, ErrorCode
+from armctl.dynamixel.units import radians_to_ticks, ticks_to_radians
+
+log = logging.getLogger(__name__)
+
+POSITION_CONTROL = 3  # Operating_Mode value whose Goal Position is bounded by the position limits
+ROOM_TEMPERATURE = 25  # [deg C] reported by Present_Temperature
+
+
+class VirtualServo:
+    """One servo's control table. Angles [rad] are joint angles (offset/direction applied)."""
+
+    def __init__(self, model: ServoModel, servo_id: int, *, offset: float = 0.0, direction: int = 1,
+                 firmware: int | None = None):
+        self.model = model
+        self.offset = offset
+        self.direction = direction
+        self._size = max(r.address + r.size for r in model.registers.values())
+        self._owner: list[Register | None] = [None] * self._size
+        for reg in model.registers.values():
+            for a in range(reg.address, reg.address + reg.size):
+                self._owner[a] = reg
+        self.table = bytearray(self._size)
+        self.registered: tuple[int, bytes] | None = None  # pending Reg Write
+        self._factory(keep=())
+        self.set("ID", servo_id)
+        if firmware is not None:
+            self.set("Firmware_Version", firmware)
+        self.torque_changed = None  # callback(servo, on: bool), set by the bus
+
+    # --- raw access -------------------------------------------------------------------
+    def get(self, name: str) -> int:
+        reg = self.model.register(name)
+        return reg.decode(self.table[reg.address: reg.address + reg.size])
+
+    def set(self, name: str, value: int) -> None:
+        """Store a value without the write rules (the servo's own updates)."""
+        reg = self.model.register(name)
+        lo, hi = reg.representable
+        self.table[reg.address: reg.address + reg.size] = reg.encode(min(max(int(value), lo), hi))
+
+    @property
+    def id(self) -> int:
+        return self.table[7]
+
+    @property
+    def return_delay(self) -> float:
+        """Return Delay Time [s] (register 9, 2 us units)."""
+        return self.table[9] * 2e-6
+
+    @property
+    def status_return_level(self) -> int:
+        return self.table[68]
+
+    @property
+    def torque_on(self) -> bool:
+        return bool(self.table[64])
+
+    @property
+    def fast_read(self) -> bool:
+        """Whether this servo's firmware knows Fast Sync/Bulk Read (0x8A, 0x9A)."""
+        return self.table[6] >= self.model.fast_sync_read_firmware
+
+    @property
+    def alert(self) -> int:
+        """ERR bit 7 for status packets: set while Hardware Error Status is non-zero."""
+        return ALERT if self.table[70] else 0
+
+    # --- instructions -----------------------------------------------------------------
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        """(error, data) for a Read of `length` bytes from `address`."""
+        if length < 1 or address < 0 or address + length > self._size:
+            return ErrorCode.ACCESS, b""
+        return ErrorCode.NONE, bytes(self.table[address: address + length])
+
+    def check_write(self, address: int, data: bytes) -> int:
+        """The error a Write of `data` at `address` would give (0: it would succeed)."""
+        if not data or address < 0 or address + len(data) > self._size:
+            return ErrorCode.ACCESS
+        end = address + len(data)
+        values = {}
+        for a in range(address, end):
+            reg = self._owner[a]
+            if reg is None:
+                return ErrorCode.ACCESS
+            if reg.address < address or reg.address + reg.size > end:
+                return ErrorCode.DATA_LENGTH
+            if reg.name not in values:
+                values[reg.name] = reg.decode(data[reg.address - address:])
+        for name, value in values.items():
+            reg = self.model.registers[name]
+            if reg.access != "RW" or (reg.address < EEPROM_END and self.torque_on):
+                return ErrorCode.ACCESS
+            lo, hi = reg.range
+            if not lo <= value <= hi:
+                return ErrorCode.DATA_RANGE
+        for name, value in values.items():
+            limits = self._dynamic_limits(name)
+            if limits is not None and not limits[0] <= value <= limits[1]:
+                return ErrorCode.DATA_LIMIT
+        if values.get("Torque_Enable") == 1 and self.table[70] & self.table[63]:
+            return ErrorCode.RESULT_FAIL  # a shutdown error keeps torque off until reboot
+        return ErrorCode.NONE
+
+    def write(self, address: int, data: bytes) -> int:
+        """Apply a Write if the rules allow it; return its error (0: written)."""
+        error = self.check_write(address, data)
+        if error:
+            return error
+        was_on = self.torque_on
+        self.table[address: address + len(data)] = data
+        if self.torque_on != was_on:
+            if self.torque_on:  # torque on holds the present position (Backend protocol)
+                self.set("Goal_Position", self.get("Present_Position"))
+            self._notify_torque()
+        return ErrorCode.NONE
+
+    def reg_write(self, address: int, data: bytes) -> int:
+        error = self.check_write(address, data)
+        if not error:
+            self.registered = (address, bytes(data))
+            self.table[69] = 1
+        return error
+
+    def action(self) -> int:
+        if self.registered is None:
+            return ErrorCode.INSTRUCTION  # Action without Reg Write
+        address, data = self.registered
+        self.registered = None
+        self.table[69] = 0
+        return self.write(address, data)
+
+    def reboot(self) -> None:
+        """RAM back to its defaults; EEPROM and ID kept; hardware errors cleared."""
+        was_on = self.torque_on
+        eeprom = bytes(self.table[:EEPROM_END])
+        self._factory(keep=())
+        self.table[:EEPROM_END] = eeprom  # Firmware Version included
+        self.registered = None
+        if was_on:
+            self._notify_torque()
+
+    def factory_reset(self, option: int) -> int:
+        """Factory Reset: 0xFF everything, 0x01 all but ID, 0x02 all but ID and Baud Rate."""
+        keep = {0xFF: (), 0x01: ("ID",), 0x02: ("ID", "Baud_Rate")}.get(option)
+        keep = None if keep is None else (*keep, "Firmware_Version")
+        if keep is None or self.torque_on:
+            return ErrorCode.DATA_RANGE if keep is None else ErrorCode.ACCESS
+        self._factory(keep=keep)
+        return ErrorCode.NONE
+
+    # --- state from and to the motion model -------------------------------------------
+    def raise_hardware_error(self, bit: int) -> None:
+        """Set a Hardware Error Status bit; torque goes off if Shutdown (63) has that bit."""
+        self.table[70] |= 1 << bit
+        if self.table[63] >> bit & 1 and self.torque_on:
+            self.table[64] = 0
+            self._notify_torque()
+        log.info("servo %d: hardware error bit %d raised (status 0x%02x)", self.id, bit, self.table[70])
+
+    def set_present(self, position: float, velocity: float, effort: float, time: float) -> None:
+        """Present registers from the joint's state: [rad], [rad/s], [N m], backend time [s]."""
+        model = self.model
+        ticks = radians_to_ticks(position, offset=self.offset, direction=self.direction,
+                                 resolution=model.resolution)
+        self.set("Present_Position", ticks + self.get("Homing_Offset"))
+        raw_velocity = round(self.direction * velocity / model.velocity_unit)
+        self.set("Present_Velocity", raw_velocity)
+        if not math.isfinite(effort):
+            effort = 0.0
+        servo_effort = self.direction * effort
+        if model.current_unit is not None:
+            amps = servo_effort / model.stall_torque * model.stall_current
+            self.set("Present_Current", round(amps / model.current_unit))
+        else:
+            self.set("Present_Load", round(servo_effort / model.stall_torque / model.load_unit))
+        self.set("Moving", abs(raw_velocity) > self.get("Moving_Threshold"))
+        self.set("Realtime_Tick", int(time * 1000) % 32768)
+        self.set("Present_Input_Voltage", round(model.nominal_voltage * 10))
+        self.set("Present_Temperature", ROOM_TEMPERATURE)
+        if not self.torque_on:
+            self.set("Position_Trajectory", self.get("Present_Position"))
+
+    def goal_position(self) -> float:
+        """Goal Position as a joint angle [rad] (Homing Offset removed)."""
+        ticks = self.get("Goal_Position") - self.get("Homing_Offset")
+        return ticks_to_radians(ticks, offset=self.offset, direction=self.direction,
+                                resolution=self.model.resolution)
+
+    # --- internals --------------------------------------------------------------------
+    def _dynamic_limits(self, name: str) -> tuple[int, int] | None:
+        bounds = DYNAMIC_LIMITS.get(name)
+        if bounds is None or bounds[0].lstrip("-") not in self.model.registers:
+            return None
+        if name == "Goal_Position" and self.table[11] != POSITION_CONTROL:
+            return None
+        return tuple(-self.get(b[1:]) if b.startswith("-") else self.get(b) for b in bounds)
+
+    def _factory(self, keep: tuple[str, ...]) -> None:
+        kept = {name: self.get(name) for name in keep}
+        for reg in self.model.registers.values():
+            self.table[reg.address: reg.address + reg.size] = reg.encode(reg.default)
+        for name, value in kept.items():
+            self.set(name, value)
+
+    def _notify_torque(self) -> None:
+        if self.torque_changed is not None:
+            self.torque_changed(self, self.torque_on)

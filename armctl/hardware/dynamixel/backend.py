@@ -1,0 +1,334 @@
+"""`DynamixelBackend`: the `Backend` protocol on Dynamixel X-series servos (Protocol 2.0).
+
+Each control cycle is two transactions on the bus: `command` is ONE Sync Write of
+Goal_Position to every servo, `read` is ONE Fast Sync Read (or plain Sync Read where a
+servo's firmware lacks it, decided once at connect) of the block Present_Current/Load,
+Present_Velocity, Present_Position (addresses 126..135). Input voltage, temperature and
+Hardware_Error_Status are read every `status_period` seconds only.
+
+Units: positions [rad] through the joint's offset and direction (`servo_units`),
+velocities [rad/s], efforts [N m]: Present_Current [A] times the model's stall torque per
+stall current (a linear motor model through the stall point, an estimate), or Present_Load
+[fraction of stall torque] times the stall torque on XL430/XC430; NaN where the table has no
+stall current. The raw current [A] of the last read is `DynamixelBackend.current`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from armctl.config.arm import ArmSpec, JointSpec
+from armctl.errors import HardwareError, InputError, JointLimitError, ShapeError
+from armctl.hardware.backend import JointState
+from armctl.hardware.dynamixel.bus import HARDWARE_ERROR_STATUS, DynamixelBus, check_latency_timer
+from armctl.dynamixel.table import (
+    MODELS_BY_NAME,
+    MODELS_BY_NUMBER,
+    RPM,
+    ServoModel,
+    decode_hardware_error,
+)
+from armctl.dynamixel.units import radians_to_ticks, ticks_to_radians
+
+log = logging.getLogger(__name__)
+
+POSITION_CONTROL = 3  # Operating_Mode
+PROFILE_ACCELERATION_UNIT = 214.577 * RPM / 60.0  # [rad/s^2] per LSB (214.577 rev/min^2, e-manual)
+PROFILE_MAX = 32767  # Profile_Velocity / Profile_Acceleration range (velocity-based profile)
+PRESENT_START, PRESENT_LENGTH = 126, 10  # Present_Current|Load (2), _Velocity (4), _Position (4)
+STATUS_START, STATUS_LENGTH = 144, 3  # Present_Input_Voltage (2, 0.1 V), Present_Temperature (1)
+VOLTAGE_UNIT = 0.1  # [V] per LSB of Present_Input_Voltage
+GOAL_POSITION, GOAL_LENGTH = 116, 4
+_PRESENT = np.dtype([("effort", "<i2"), ("velocity", "<i4"), ("position", "<i4")])
+_REBOOT_TIMEOUT = 2.0  # [s] for a rebooted servo to answer again
+
+
+class ServoInfo(NamedTuple):
+    """A servo as connect found it."""
+
+    id: int
+    joint: str
+    model: ServoModel
+    firmware: int
+
+
+class ServoStatus(NamedTuple):
+    """The slowly polled state of one servo."""
+
+    time: float  # [s] backend clock
+    voltage: float  # [V] input voltage
+    temperature: float  # [deg C]
+    hardware_error: tuple[str, ...]  # names of the set Hardware_Error_Status bits
+
+
+def _effort_scale(model: ServoModel) -> float:
+    """[N m] per LSB of register 126 for `model` (NaN where it cannot be told)."""
+    if model.current_unit is None:
+        return model.load_unit * model.stall_torque
+    if model.stall_current > 0:
+        return model.current_unit * model.stall_torque / model.stall_current
+    return math.nan
+
+
+class DynamixelBackend:
+    """Dynamixel X-series servos of `arm` on serial `port`.
+
+    baudrate: [bit/s], the arm file's bus.baudrate when None. retries: extra attempts for a
+    transient communication failure. hold_on_close: keep torque on at close (default: off).
+    return_delay_us: Return_Delay_Time written at connect [us], 0..508. status_period: [s]
+    between polls of voltage, temperature and Hardware_Error_Status. write_position_limits:
+    write the joint limits into Min/Max_Position_Limit at connect. fast_sync_read: force
+    (True/False) or decide from the firmware (None).
+    """
+
+    def __init__(self, arm: ArmSpec, port: str, *, baudrate: int | None = None, retries: int = 3,
+                 hold_on_close: bool = False, return_delay_us: int = 0, status_period: float = 0.5,
+                 write_position_limits: bool = False, fast_sync_read: bool | None = None):
+        if not 0 <= return_delay_us <= 508:
+            raise InputError(f"return_delay_us must be in 0..508 (2 us units), got {return_delay_us}")
+        if not status_period > 0:
+            raise InputError(f"status_period must be > 0 s, got {status_period}")
+        self.arm = arm
+        self.joint_names = arm.joint_names
+        self.hold_on_close = hold_on_close
+        self.return_delay_us = return_delay_us
+        self.status_period = status_period
+        self.write_position_limits = write_position_limits
+        self._fast_choice = fast_sync_read
+        self._ids = tuple(j.servo.id for j in arm.joints)
+        self._models = tuple(self._model_of(j) for j in arm.joints)
+        self._offsets = np.array([j.servo.offset for j in arm.joints])
+        self._directions = np.array([j.servo.direction for j in arm.joints])
+        self._velocity_unit = np.array([m.velocity_unit for m in self._models])
+        self._effort_scale = np.array([_effort_scale(m) for m in self._models])
+        self._current_unit = np.array([m.current_unit or math.nan for m in self._models])
+        self._lower = np.array([j.limits[0] for j in arm.joints]) - 1e-9  # [rad] round-off allowance
+        self._upper = np.array([j.limits[1] for j in arm.joints]) + 1e-9
+        self._bus = DynamixelBus(port, baudrate or arm.bus.baudrate, retries=retries,
+                                 labels={j.servo.id: j.name for j in arm.joints})
+        self.servos: tuple[ServoInfo, ...] = ()
+        self.fast_sync_read: bool | None = None
+        self.latency_timer_ms: int | None = None
+        self.status: dict[str, ServoStatus] = {}
+        self.current = np.full(len(self._ids), math.nan)  # [A] of the last read
+        self._reachable: list[int] = []
+        self._last_status = -math.inf
+        self._present = self._status = self._errors = self._writer = None  # made by connect
+
+    def _connected(self) -> None:
+        if self._writer is None or not self._bus.is_open:
+            raise HardwareError(f"the servos on {self._bus.port_name} are not connected: call connect() "
+                                "or use the backend in a with statement")
+
+    @staticmethod
+    def _model_of(joint: JointSpec) -> ServoModel:
+        try:
+            return MODELS_BY_NAME[joint.servo.model]
+        except KeyError:
+            raise InputError(f"joint {joint.name}: unknown servo model {joint.servo.model!r}; "
+                             f"known: {', '.join(MODELS_BY_NAME)}") from None
+
+    @property
+    def stats(self):
+        """Bus counters (transactions, retries, failures by SDK result text) for a run summary."""
+        return self._bus.stats
+
+    @property
+    def bus(self) -> DynamixelBus:
+        return self._bus
+
+    # --- lifecycle ----------------------------------------------------------------------
+    def connect(self) -> None:
+        """Open the port, verify every servo's model, configure them with torque off."""
+        if self._bus.is_open:
+            return
+        try:
+            self._bus.open()
+            self.latency_timer_ms = check_latency_timer(self._bus.port_name)
+            self.servos = tuple(self._identify(j, m) for j, m in zip(self.arm.joints, self._models))
+            if self._fast_choice is None:
+                self.fast_sync_read = all(s.firmware >= s.model.fast_sync_read_firmware for s in self.servos)
+            else:
+                self.fast_sync_read = self._fast_choice
+            if not self.fast_sync_read:
+                log.info("plain Sync Read: a servo's firmware lacks Fast Sync Read (%s)",
+                         ", ".join(f"id {s.id} v{s.firmware}" for s in self.servos))
+            for servo, joint in zip(self.servos, self.arm.joints):
+                self._configure(servo, joint)
+            bus = self._bus
+            self._present = bus.sync_reader(PRESENT_START, PRESENT_LENGTH, self._ids, self.fast_sync_read)
+            self._status = bus.sync_reader(STATUS_START, STATUS_LENGTH, self._ids, self.fast_sync_read)
+            self._errors = bus.sync_reader(HARDWARE_ERROR_STATUS, 1, self._ids, self.fast_sync_read)
+            self._writer = bus.sync_writer(GOAL_POSITION, GOAL_LENGTH)
+            for servo_id in self._ids:
+                self._writer.addParam(servo_id, [0, 0, 0, 0])
+            self._last_status = -math.inf
+        except BaseException:
+            self.close()
+            raise
+
+    def _identify(self, joint: JointSpec, expected: ServoModel) -> ServoInfo:
+        servo_id = joint.servo.id
+        number = self._bus.ping(servo_id)
+        self._reachable.append(servo_id)
+        if number != expected.number:
+            found = MODELS_BY_NUMBER.get(number)
+            reported = f"{found.name} (model {number})" if found else f"model {number}, unknown to armctl"
+            raise HardwareError(f"servo {servo_id}: arm file says {expected.name}, bus reports {reported}; "
+                                f"fix joint {joint.name}'s servo model or id in the arm file")
+        return ServoInfo(servo_id, joint.name, expected, self._bus.firmware(servo_id))
+
+    def _configure(self, servo: ServoInfo, joint: JointSpec) -> None:
+        bus, reg, sid = self._bus, servo.model.register, servo.id
+        bus.torque(sid, False)  # EEPROM is locked while torque is on
+        bus.write(sid, reg("Drive_Mode"), 0)  # normal sense (the arm file mirrors), velocity-based profile
+        bus.write(sid, reg("Operating_Mode"), POSITION_CONTROL)
+        bus.write(sid, reg("Return_Delay_Time"), self.return_delay_us // 2)
+        if self.write_position_limits:
+            ticks = sorted(radians_to_ticks(np.array(joint.limits), offset=joint.servo.offset,
+                                            direction=joint.servo.direction))
+            low, high = (int(np.clip(t, 0, servo.model.resolution - 1)) for t in ticks)
+            bus.write(sid, reg("Max_Position_Limit"), high)
+            bus.write(sid, reg("Min_Position_Limit"), low)
+        limit = bus.read(sid, reg("Velocity_Limit"))
+        velocity = math.ceil(joint.max_velocity / servo.model.velocity_unit)
+        if velocity > limit:
+            log.warning("%s: max_velocity %.3g rad/s is above the servo's Velocity_Limit (%d = %.3g rad/s); "
+                        "profile capped", bus.servo(sid), joint.max_velocity, limit, limit * servo.model.velocity_unit)
+            velocity = limit
+        bus.write(sid, reg("Profile_Velocity"), min(max(velocity, 1), PROFILE_MAX))
+        acceleration = math.ceil(joint.max_acceleration / PROFILE_ACCELERATION_UNIT)
+        bus.write(sid, reg("Profile_Acceleration"), min(max(acceleration, 1), PROFILE_MAX))
+        status = bus.read(sid, reg("Hardware_Error_Status"))
+        if status:
+            bus.raise_hardware_error(sid, status)
+
+    def close(self) -> None:
+        """Torque off (unless hold_on_close) on every servo that answered, then close the port."""
+        if not self._bus.is_open:
+            return
+        try:
+            if not self.hold_on_close:
+                for servo_id in self._reachable:
+                    try:
+                        self._bus.torque(servo_id, False)
+                    except HardwareError as e:
+                        log.error("torque off at close failed: %s", e)
+        finally:
+            self._bus.close()
+            self._reachable = []
+
+    def __enter__(self) -> DynamixelBackend:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- torque -------------------------------------------------------------------------
+    def _select(self, joints: Sequence[str] | None) -> list[int]:
+        if joints is None:
+            return list(range(len(self._ids)))
+        index = {name: i for i, name in enumerate(self.joint_names)}
+        unknown = [name for name in joints if name not in index]
+        if unknown:
+            raise InputError(f"unknown joint(s) {', '.join(unknown)}; the arm has {', '.join(self.joint_names)}")
+        return [index[name] for name in joints]
+
+    def enable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque on, holding the present position; all joints, or the named ones."""
+        chosen = self._select(joints)
+        self._connected()
+        self._bus.sync_read(self._present, "reading present position")
+        for i in chosen:
+            sid = self._ids[i]
+            present = int.from_bytes(bytes(self._present.data_dict[sid][6:10]), "little", signed=True)
+            self._bus.write(sid, self._models[i].register("Goal_Position"), present)
+            self._bus.torque(sid, True)
+
+    def disable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque off: the joints go limp; all joints, or the named ones."""
+        self._connected()
+        for i in self._select(joints):
+            self._bus.torque(self._ids[i], False)
+
+    def reboot(self, servo_id: int) -> None:
+        """Reboot one servo (clears a hardware error; torque off), wait for it, configure it again."""
+        i = self._ids.index(servo_id) if servo_id in self._ids else None
+        if i is None:
+            raise InputError(f"servo {servo_id} is not in the arm; ids: {', '.join(map(str, self._ids))}")
+        self._bus.reboot(servo_id)
+        deadline = time.monotonic() + _REBOOT_TIMEOUT
+        while self._bus.find_silent([servo_id], tries=1) is not None:
+            if time.monotonic() > deadline:
+                raise HardwareError(f"{self._bus.servo(servo_id)}: no answer {_REBOOT_TIMEOUT} s after reboot")
+            time.sleep(0.01)
+        self._configure(self.servos[i], self.arm.joints[i])
+
+    # --- the control cycle --------------------------------------------------------------
+    def command(self, positions: np.ndarray) -> None:
+        """Goal positions (n,) [rad] in one Sync Write; out-of-limit or non-finite input is refused."""
+        q = np.asarray(positions, dtype=float)
+        if q.shape != (len(self._ids),):
+            raise ShapeError(f"command: expected positions of shape ({len(self._ids)},) for joints "
+                             f"{', '.join(self.joint_names)}, got shape {q.shape}")
+        inside = (q >= self._lower) & (q <= self._upper)  # False for NaN too
+        if not inside.all():
+            i = int(np.argmin(inside))
+            name, limits = self.joint_names[i], self.arm.joints[i].limits
+            raise JointLimitError(f"joint {name}: commanded {q[i]:.6g} rad is outside its limits "
+                                  f"[{limits[0]:.6g}, {limits[1]:.6g}] rad; no servo was moved",
+                                  joint=name, angle=float(q[i]), limit=limits)
+        self._connected()
+        ticks = radians_to_ticks(q, offset=self._offsets, direction=self._directions)
+        writer = self._writer
+        for servo_id, tick in zip(self._ids, ticks.tolist()):
+            writer.changeParam(servo_id, list(tick.to_bytes(4, "little", signed=True)))
+        self._bus.transact("sync write of Goal_Position", None, lambda: (None, writer.txPacket(), 0))
+
+    def read(self) -> JointState:
+        """Present position [rad], velocity [rad/s], effort [N m] of every joint, in ONE sync read."""
+        self._connected()
+        self._bus.sync_read(self._present, "reading present state")
+        t = self.now()
+        data = self._present.data_dict
+        raw = np.frombuffer(b"".join(bytes(data[sid]) for sid in self._ids), dtype=_PRESENT)
+        position = ticks_to_radians(raw["position"], offset=self._offsets, direction=self._directions)
+        velocity = self._directions * raw["velocity"] * self._velocity_unit
+        effort = self._directions * raw["effort"] * self._effort_scale
+        self.current = raw["effort"] * self._current_unit
+        if t - self._last_status >= self.status_period:
+            self.poll_status()
+        return JointState(t, position, velocity, effort)
+
+    def poll_status(self) -> dict[str, ServoStatus]:
+        """Read voltage, temperature and Hardware_Error_Status; ServoError if a servo has an error."""
+        bus, t = self._bus, self.now()
+        bus.sync_read(self._status, "reading input voltage and temperature")
+        bus.sync_read(self._errors, "reading Hardware_Error_Status")
+        self._last_status = t
+        errors = {servo.id: bytes(self._errors.data_dict[servo.id])[0] for servo in self.servos}
+        for servo in self.servos:
+            block = bytes(self._status.data_dict[servo.id])
+            self.status[servo.joint] = ServoStatus(t, int.from_bytes(block[:2], "little") * VOLTAGE_UNIT,
+                                                   float(block[2]), decode_hardware_error(errors[servo.id]))
+        for servo_id, error in errors.items():
+            if error:
+                bus.raise_hardware_error(servo_id, error)
+        return self.status
+
+    def now(self) -> float:
+        """Monotonic wall time [s]."""
+        return time.monotonic()
+
+    def wait_until(self, t: float) -> None:
+        """Sleep until the monotonic clock reaches `t` [s] (returns at once if it has)."""
+        delay = t - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)

@@ -1,0 +1,1 @@
+"""The arm simulated in MuJoCo behind the `Backend` protocol (`backend.MujocoBackend`)."""

@@ -1,0 +1,312 @@
+"""`MujocoBackend`: the arm's servos simulated in MuJoCo, behind the `Backend` protocol.
+
+The clock is simulation time: `wait_until(t)` steps the physics (lockstep, as fast as the
+machine goes, or paced to the monotonic clock with ``realtime=True``). Like real servos the
+joints start limp after `connect()`; `enable()` holds the present position.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import struct
+import threading
+import time
+import zlib
+from collections.abc import Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from armctl.config.arm import ArmSpec
+from armctl.errors import HardwareError, JointLimitError, ShapeError
+from armctl.hardware.backend import JointState
+from armctl.scene.model import build_model, joint_qpos_indices
+
+logger = logging.getLogger(__name__)
+
+CAMERA = "overview"  # the scene's camera (sim/scene.xml)
+_STEP_TOLERANCE = 1e-6  # [timesteps] a clock this close below a target counts as there
+_OFFSCREEN_GL = ("egl", "osmesa")
+VIEWER_CLOSE_TIMEOUT = 5.0  # [s]
+REALTIME_SLACK = 0.1  # [s] realtime pacing that falls further behind the wall clock starts afresh
+
+
+def display_available() -> bool:
+    """True when a window can be opened: $DISPLAY or $WAYLAND_DISPLAY is set."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def write_png(path: Path, pixels: np.ndarray) -> None:
+    """Write (height, width, 3) uint8 RGB `pixels` as a PNG file."""
+    height, width, _ = pixels.shape
+    raw = b"".join(b"\x00" + row.tobytes() for row in np.ascontiguousarray(pixels, dtype=np.uint8))
+
+    def chunk(kind: bytes, body: bytes) -> bytes:
+        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # 8-bit RGB, no interlace
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw))
+                     + chunk(b"IEND", b""))
+
+
+class MujocoBackend:
+    """The arm `arm` simulated in MuJoCo: its joints are position-controlled servos.
+
+    realtime: pace `wait_until` to the monotonic clock; viewer: show the passive MuJoCo viewer
+    (needs a display); timestep: physics step [s], default `mujoco_model.DEFAULT_TIMESTEP`.
+    """
+
+    def __init__(self, arm: ArmSpec, *, realtime: bool = False, viewer: bool = False,
+                 timestep: float | None = None):
+        self.arm = arm
+        self.joint_names = arm.joint_names
+        self.realtime = realtime
+        self.viewer = viewer
+        self.timestep = timestep
+        self._model: mujoco.MjModel | None = None
+        self._data: mujoco.MjData | None = None
+        self._viewer = None
+        self._viewer_threads: list[threading.Thread] = []
+        self._pace: tuple[float, float] | None = None  # (sim time, monotonic time) at pacing start
+        self._nominal_forcerange: np.ndarray | None = None
+        self._nominal_range: np.ndarray | None = None
+
+    # -- lifecycle ---------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Build the model and data; the joints start at zero angles with torque off."""
+        if self._model is not None:
+            raise HardwareError(f"simulation of {self.arm.name} is already connected")
+        if self.viewer and not display_available():
+            raise HardwareError("the MuJoCo viewer needs a display and neither $DISPLAY nor $WAYLAND_DISPLAY "
+                                "is set; run without the viewer (or set a display)")
+        model = build_model(self.arm, timestep=self.timestep)
+        data = mujoco.MjData(model)
+        self._qpos = joint_qpos_indices(model, self.arm)
+        self._dof = np.array([model.jnt_dofadr[model.joint(name).id] for name in self.joint_names])
+        self._actuator = np.array([model.actuator(name).id for name in self.joint_names])
+        self._joint_id = np.array([model.joint(name).id for name in self.joint_names])
+        self._nominal_forcerange = model.actuator_forcerange.copy()
+        self._nominal_range = model.jnt_range.copy()
+        model.opt.disableactuator = self._group_bits(model, range(len(self.joint_names)))
+        mujoco.mj_forward(model, data)
+        self._model, self._data = model, data
+        if self.viewer:
+            from mujoco import viewer  # only with a display: the viewer kills the process without one
+
+            before = set(threading.enumerate())
+            self._viewer = viewer.launch_passive(model, data)
+            # Its render thread must end before the process does, or GLFW dies mid-frame (X error).
+            self._viewer_threads = [t for t in threading.enumerate() if t not in before]
+        logger.info("simulating %s: %d joints, timestep %g s", self.arm.name, len(self.joint_names),
+                    model.opt.timestep)
+
+    def close(self) -> None:
+        """Torque off and release the simulation; safe to call twice."""
+        if self._model is None:
+            return
+        self.disable()
+        if self._viewer is not None:
+            self._viewer.close()
+            for thread in self._viewer_threads:
+                thread.join(timeout=VIEWER_CLOSE_TIMEOUT)
+            self._viewer = None
+        self._model = self._data = None
+
+    def __enter__(self) -> MujocoBackend:
+        if self._model is None:
+            self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- torque ------------------------------------------------------------------------
+
+    def _group_bits(self, model: mujoco.MjModel, indices) -> int:
+        """The `opt.disableactuator` bits of the joints `indices` (one actuator group each)."""
+        return sum(1 << int(model.actuator_group[self._actuator[i]]) for i in indices)
+
+    def _indices(self, joints: Sequence[str] | None) -> list[int]:
+        if joints is None:
+            return list(range(len(self.joint_names)))
+        if isinstance(joints, str):
+            joints = [joints]
+        unknown = [j for j in joints if j not in self.joint_names]
+        if unknown:
+            raise HardwareError(f"unknown joint(s) {', '.join(map(repr, unknown))}; "
+                                f"the arm {self.arm.name} has {', '.join(self.joint_names)}")
+        return [self.joint_names.index(j) for j in joints]
+
+    def enable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque on, holding the present position; all joints, or the named ones."""
+        model, data = self._physics()
+        indices = self._indices(joints)
+        for i in indices:
+            data.ctrl[self._actuator[i]] = data.qpos[self._qpos[i]]
+        model.opt.disableactuator &= ~self._group_bits(model, indices)
+        mujoco.mj_forward(model, data)
+
+    def disable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque off (the actuators exert exactly 0): all joints, or the named ones."""
+        model, data = self._physics()
+        model.opt.disableactuator |= self._group_bits(model, self._indices(joints))
+        mujoco.mj_forward(model, data)
+
+    def enabled(self) -> np.ndarray:
+        """(n,) bool: which joints have torque on."""
+        model, _ = self._physics()
+        return np.array([not model.opt.disableactuator >> int(model.actuator_group[a]) & 1
+                         for a in self._actuator])
+
+    # -- state -------------------------------------------------------------------------
+
+    def _physics(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        if self._model is None:
+            raise HardwareError(f"simulation of {self.arm.name} is not connected: call connect() first")
+        return self._model, self._data
+
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The live MjModel (for tests, the emulator and fault injection)."""
+        return self._physics()[0]
+
+    @property
+    def data(self) -> mujoco.MjData:
+        """The live MjData."""
+        return self._physics()[1]
+
+    def read(self) -> JointState:
+        """Positions [rad], velocities [rad/s] and actuator torques [N m] at simulation time."""
+        _, data = self._physics()
+        return JointState(time=float(data.time), position=data.qpos[self._qpos].copy(),
+                          velocity=data.qvel[self._dof].copy(),
+                          effort=data.actuator_force[self._actuator].copy())
+
+    def _checked_angles(self, positions, what: str) -> np.ndarray:
+        angles = np.asarray(positions, dtype=float)
+        n = len(self.joint_names)
+        if angles.shape != (n,):
+            raise ShapeError(f"{what}: expected shape ({n},) for the joints {', '.join(self.joint_names)}, "
+                             f"got {angles.shape}")
+        for name, angle, joint in zip(self.joint_names, angles, self.arm.joints):
+            lower, upper = joint.limits
+            if not (math.isfinite(angle) and lower <= angle <= upper):
+                raise JointLimitError(f"{what}: joint {name} at {float(angle)!r} rad is outside its limits "
+                                      f"[{lower:g}, {upper:g}] rad; nothing was moved",
+                                      joint=name, angle=float(angle), limit=(lower, upper))
+        return angles
+
+    def command(self, positions: np.ndarray) -> None:
+        """Goal positions (n,) [rad], within the joint limits."""
+        _, data = self._physics()
+        data.ctrl[self._actuator] = self._checked_angles(positions, "command")
+
+    def set_positions(self, positions: np.ndarray) -> None:
+        """Place the arm at `positions` (n,) [rad] at rest; enabled joints hold there."""
+        model, data = self._physics()
+        angles = self._checked_angles(positions, "set_positions")
+        data.qpos[self._qpos] = angles
+        data.qvel[self._dof] = 0.0
+        data.ctrl[self._actuator] = angles
+        mujoco.mj_forward(model, data)
+
+    # -- clock -------------------------------------------------------------------------
+
+    def now(self) -> float:
+        """Simulation time [s]."""
+        return float(self._physics()[1].time)
+
+    def wait_until(self, t: float) -> None:
+        """Step the physics until simulation time >= `t` [s] (and, with realtime, the wall clock too)."""
+        model, data = self._physics()
+        if not math.isfinite(t):
+            raise HardwareError(f"wait_until: expected a finite time [s], got {t!r}")
+        dt = model.opt.timestep
+        steps = math.ceil((t - data.time) / dt - _STEP_TOLERANCE)
+        if steps <= 0:
+            return
+        warnings_before = data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number
+        if self.realtime or self._viewer is not None:
+            self._paced_steps(model, data, steps)
+        else:
+            mujoco.mj_step(model, data, steps)
+        mujoco.mj_forward(model, data)  # forces, bias and sensors of the state reached, for read()
+        if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number != warnings_before:
+            raise HardwareError(f"simulation of {self.arm.name} became unstable near t = {data.time:.3f} s "
+                                "(bad accelerations); try a smaller timestep")
+
+    def _paced_steps(self, model, data, steps: int) -> None:
+        if self._pace is None:
+            self._pace = (float(data.time), time.monotonic())
+        chunk = max(1, round(1 / 60 / model.opt.timestep))  # about one viewer frame
+        while steps > 0:
+            n = min(chunk, steps)
+            mujoco.mj_step(model, data, n)
+            steps -= n
+            if self._viewer is not None:
+                self._viewer.sync()
+            if self.realtime:
+                sim0, wall0 = self._pace
+                ahead = (data.time - sim0) - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(ahead)
+                elif ahead < -REALTIME_SLACK:  # the caller paused or the machine is too slow
+                    logger.warning("simulation %.3f s behind real time; pacing from now on", -ahead)
+                    self._pace = (float(data.time), time.monotonic())
+
+    # -- faults ------------------------------------------------------------------------
+
+    def set_force_limit(self, joint: str, torque: float) -> None:
+        """Emulate a weak servo: joint `joint` exerts at most `torque` [N m] (>= 0)."""
+        model, _ = self._physics()
+        if not (math.isfinite(torque) and torque >= 0):
+            raise HardwareError(f"force limit of {joint}: expected a torque >= 0 N m, got {torque!r}")
+        i, = self._indices([joint])
+        model.actuator_forcerange[self._actuator[i]] = (-torque, torque)
+
+    def block_joint(self, joint: str, lower: float, upper: float) -> None:
+        """Emulate an obstacle: joint `joint` meets a hard stop outside [lower, upper] [rad]."""
+        model, _ = self._physics()
+        if not lower < upper:
+            raise HardwareError(f"block of {joint}: expected lower < upper, got [{lower!r}, {upper!r}]")
+        i, = self._indices([joint])
+        model.jnt_range[self._joint_id[i]] = (lower, upper)
+
+    def clear_faults(self) -> None:
+        """Undo `set_force_limit` and `block_joint`."""
+        model, _ = self._physics()
+        model.actuator_forcerange[:] = self._nominal_forcerange
+        model.jnt_range[:] = self._nominal_range
+
+    # -- pictures ----------------------------------------------------------------------
+
+    def render_png(self, path: str | Path, width: int = 640, height: int = 480) -> Path:
+        """Render the scene offscreen from the scene camera into the PNG file `path`.
+
+        Needs an OpenGL context: MUJOCO_GL=egl or osmesa set before Python starts, or a display.
+        """
+        model, data = self._physics()
+        backend = os.environ.get("MUJOCO_GL", "").lower()
+        if backend not in _OFFSCREEN_GL and not display_available():
+            raise HardwareError("offscreen rendering needs OpenGL: set MUJOCO_GL=egl (or osmesa) before "
+                                f"starting Python, or a display; MUJOCO_GL is {backend or 'unset'!r}")
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+        try:
+            renderer = mujoco.Renderer(model, height=height, width=width)
+        except Exception as e:  # mujoco raises plain Exceptions and FatalError from its GL setup
+            raise HardwareError(f"offscreen rendering with MUJOCO_GL={backend or 'unset'} failed: {e}; "
+                                "install the GL library it needs (Debian: libegl1 for egl, "
+                                "libosmesa6 for osmesa)") from e
+        try:
+            renderer.update_scene(data, camera=CAMERA)
+            pixels = renderer.render()
+        finally:
+            renderer.close()
+        path = Path(path)
+        write_png(path, pixels)
+        return path

@@ -1,0 +1,169 @@
+"""An ideal servo model: each enabled joint follows a trapezoidal velocity profile to its goal.
+
+No physics: a joint accelerates at its `max_acceleration` up to the lower of the joint's
+`max_velocity` and its servo model's no-load speed, cruises, and decelerates to stop at the
+goal, the time-optimal profile under those two limits, planned in closed form from the
+joint's present position and velocity whenever the goal changes. Disabled joints stay where
+they are. Time is the model's own clock, advanced by `wait_until` (no sleeping), like a
+simulation in lockstep; the virtual servo bus advances it to the wall clock.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from armctl.config.arm import ArmSpec
+from armctl.errors import HardwareError
+from armctl.hardware.backend import JointState
+from armctl.dynamixel.table import MODELS_BY_NAME
+
+
+
+class Trapezoid(NamedTuple):
+    """One joint's planned motion from (start, p0, v0) to rest at the goal, along `sign`."""
+
+    start: float  # [s] plan time
+    p0: float  # [rad]
+    v0: float  # [rad/s] initial velocity along `sign` (negative: moving away at first)
+    sign: float  # +1 or -1: direction of the goal seen from where the joint can stop
+    peak: float  # [rad/s] cruise speed along `sign`
+    accel: float  # [rad/s^2]
+    t1: float  # [s] end of the first ramp (from v0 to peak)
+    t2: float  # [s] end of the cruise
+    goal: float  # [rad] where it comes to rest
+
+    @classmethod
+    def plan(cls, start: float, p0: float, v0: float, goal: float, vmax: float, amax: float) -> Trapezoid:
+        stop = p0 + v0 * abs(v0) / (2 * amax)  # where a full brake would end
+        sign = 1.0 if goal >= stop else -1.0
+        distance, v0s = sign * (goal - p0), sign * v0
+        peak = min(vmax, math.sqrt(max(amax * distance + v0s * v0s / 2, 0.0)))
+        ramp = abs(peak - v0s) / amax
+        ramp_distance = (peak + v0s) / 2 * ramp
+        cruise = max(distance - ramp_distance - peak * peak / (2 * amax), 0.0) / peak if peak > 0 else 0.0
+        return cls(start, p0, v0s, sign, peak, amax, ramp, ramp + cruise, goal)
+
+    def state(self, t: float) -> tuple[float, float]:
+        """(position [rad], velocity [rad/s]) at time `t` [s]."""
+        tau = max(t - self.start, 0.0)
+        if tau >= self.t2 + self.peak / self.accel:
+            return self.goal, 0.0  # at rest, exactly at the goal
+        a1 = self.accel if self.peak >= self.v0 else -self.accel
+        if tau <= self.t1:
+            d, v = self.v0 * tau + a1 * tau * tau / 2, self.v0 + a1 * tau
+        else:
+            d1 = (self.v0 + self.peak) / 2 * self.t1
+            if tau <= self.t2:
+                d, v = d1 + self.peak * (tau - self.t1), self.peak
+            else:
+                brake = min(tau - self.t2, self.peak / self.accel)
+                d = d1 + self.peak * (self.t2 - self.t1) + self.peak * brake - self.accel * brake * brake / 2
+                v = self.peak - self.accel * brake
+        return self.p0 + self.sign * d, self.sign * v
+
+
+class ProfileBackend:
+    """`Backend` whose joints move along ideal trapezoidal profiles.
+
+    arm: the arm; initial: (n,) start angles [rad] (default zeros, clipped to the limits);
+    load: (n,) constant external torque [N m] each enabled joint holds (reported as effort).
+    """
+
+    def __init__(self, arm: ArmSpec, *, initial=None, load=None):
+        self.arm = arm
+        self.joint_names = arm.joint_names
+        n = len(arm.joints)
+        self._lower = np.array([j.limits[0] for j in arm.joints])
+        self._upper = np.array([j.limits[1] for j in arm.joints])
+        start = np.zeros(n) if initial is None else np.asarray(initial, dtype=float)
+        if start.shape != (n,):
+            raise ValueError(f"initial: expected {n} joint angles, got shape {start.shape}")
+        self._load = np.zeros(n) if load is None else np.asarray(load, dtype=float)
+        if self._load.shape != (n,):
+            raise ValueError(f"load: expected {n} torques, got shape {self._load.shape}")
+        servo_speed = [MODELS_BY_NAME[j.servo.model].max_velocity for j in arm.joints]
+        self._vmax = np.minimum([j.max_velocity for j in arm.joints], servo_speed)
+        self._amax = np.array([j.max_acceleration for j in arm.joints], dtype=float)
+        self._time = 0.0
+        self._goal = np.clip(start, self._lower, self._upper)
+        self._plans = [self._rest(p) for p in self._goal]
+        self._enabled = np.zeros(n, dtype=bool)
+
+    def _rest(self, position: float) -> Trapezoid:
+        return Trapezoid(self._time, float(position), 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, float(position))
+
+    def _states(self) -> tuple[np.ndarray, np.ndarray]:
+        states = [plan.state(self._time) for plan in self._plans]
+        return np.array([p for p, _ in states]), np.array([v for _, v in states])
+
+    def _replan(self, mask: np.ndarray) -> None:
+        position, velocity = self._states()
+        for i in np.flatnonzero(mask):
+            if self._enabled[i]:
+                self._plans[i] = Trapezoid.plan(self._time, position[i], velocity[i], self._goal[i],
+                                                self._vmax[i], self._amax[i])
+            else:
+                self._plans[i] = self._rest(position[i])
+
+    # --- lifecycle --------------------------------------------------------------------
+    def connect(self) -> None:
+        """Nothing to open: the model is ready when built."""
+
+    def close(self) -> None:
+        """Torque off: every joint stops where it is."""
+        self.disable()
+
+    def __enter__(self) -> ProfileBackend:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _mask(self, joints: Sequence[str] | None) -> np.ndarray:
+        if joints is None:
+            return np.ones(len(self.joint_names), dtype=bool)
+        unknown = [j for j in joints if j not in self.joint_names]
+        if unknown:
+            raise HardwareError(f"unknown joint(s) {', '.join(unknown)}; the arm has: {', '.join(self.joint_names)}")
+        return np.isin(self.joint_names, list(joints))
+
+    def enable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque on for the named joints (all by default), holding their present position."""
+        mask = self._mask(joints) & ~self._enabled
+        self._goal[mask] = self._states()[0][mask]
+        self._enabled |= mask
+        self._replan(mask)
+
+    def disable(self, joints: Sequence[str] | None = None) -> None:
+        """Torque off: an ideal joint without torque stops dead where it is."""
+        mask = self._mask(joints)
+        self._enabled &= ~mask
+        self._replan(mask)
+
+    # --- cycle ------------------------------------------------------------------------
+    def command(self, positions: np.ndarray) -> None:
+        """Goal positions (n,) [rad], clipped to the joint limits; enabled joints replan."""
+        goal = np.asarray(positions, dtype=float)
+        if goal.shape != self._goal.shape:
+            raise ValueError(f"positions: expected shape {self._goal.shape}, got {goal.shape}")
+        goal = np.clip(goal, self._lower, self._upper)
+        changed = goal != self._goal
+        self._goal = goal
+        self._replan(changed & self._enabled)
+
+    def read(self) -> JointState:
+        position, velocity = self._states()
+        effort = np.where(self._enabled, self._load, 0.0)
+        return JointState(self._time, position, velocity, effort)
+
+    def now(self) -> float:
+        return self._time
+
+    def wait_until(self, t: float) -> None:
+        """Advance the model clock to `t` [s] (no-op if `t` is not ahead)."""
+        self._time = max(self._time, float(t))

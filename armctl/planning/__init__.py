@@ -1,0 +1,11 @@
+"""Waypoints + arm -> a checked, timed plan: the last word before anything moves.
+
+Owns `plan` (IK of every waypoint, timing from the limits, the dense check of limits and
+joint speeds) and its result `Plan`. Imports `armctl.errors`, `armctl.rotation`,
+`armctl.trajectory`, `armctl.config` and `armctl.kinematics`; never hardware or the control
+loop.
+"""
+
+from armctl.planning.planner import Keyframe, Plan, PlanOptions, plan
+
+__all__ = ["plan", "Plan", "PlanOptions", "Keyframe"]

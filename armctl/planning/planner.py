@@ -1,0 +1,383 @@
+"""From waypoints and an arm to a checked, timed trajectory: `plan`.
+
+Each waypoint is turned into joint angles (group IK, or position IK for tool targets),
+refused with its name and line if it cannot be reached; segments without a time are
+timed from the joints' velocity and acceleration limits. Each group then gets a path
+that follows its geometry: a 3-joint group's orientation on S³ (slerp or a smooth
+spherical spline), a 2-joint group's pointing direction on S² (geometric slerp), a
+1-joint group's angle. Finally the whole path is solved by IK at `check_rate` and
+checked against joint limits and velocity limits: a segment the planner timed itself
+is stretched until it fits, a segment whose time the file fixed is refused, naming
+the segment, the joint and the speed it would need.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+
+import numpy as np
+
+from armctl import rotation
+from armctl.trajectory.angle_path import AnglePath
+from armctl.config.waypoints import Waypoint, WaypointFile
+from armctl.errors import PlanningError, UnreachableError
+from armctl.kinematics.arm import Arm
+from armctl.trajectory.timing import scale
+from armctl.trajectory.paths import DirectionPath, OrientationPath
+
+log = logging.getLogger(__name__)
+
+_MAX_STRETCH = 3.0  # a segment grows at most this much per round of the speed check
+_CHECK_SAMPLES = 101  # fewest samples per segment in the post-IK check
+_JUMP = math.radians(30.0)  # [rad] a joint step this large between two check samples is a jump
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """Tolerances and margins of the planner."""
+
+    residual_tolerance: float = math.radians(1.0)  # [rad] what an under-actuated group may miss
+    speed_margin: float = 0.8  # auto timing uses this fraction of each joint's max_velocity
+    min_segment: float = 0.25  # [s] shortest auto-timed segment
+    check_rate: float = 200.0  # [Hz] density of the post-IK limit check
+    stretch_rounds: int = 6  # how often an auto-timed segment may be stretched
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """A waypoint as planned: when it is reached and the joint angles there."""
+
+    name: str
+    time: float  # [s] arrival
+    angles: np.ndarray  # (n,) [rad]
+    timed_by: str  # "file" (time/duration given) | "limits" (from velocity limits) | "hold" | "start"
+    easing: str = "minimum-jerk"  # time scaling of the segment that arrives here
+    waypoint: Waypoint | None = None
+
+    @property
+    def label(self) -> str:
+        return self.waypoint.label if self.waypoint is not None else self.name
+
+
+@dataclass
+class Plan:
+    """A planned motion: `duration`, `sample(t)` as a Trajectory, plus the keyframes."""
+
+    arm: Arm
+    keyframes: list[Keyframe]
+    paths: dict[str, OrientationPath | DirectionPath | AnglePath]
+    interpolation: str
+    check_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
+    check_angles: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (m, n) [rad]
+
+    @property
+    def duration(self) -> float:
+        return self.keyframes[-1].time
+
+    def sample(self, t, *, clamp: bool = False) -> dict[str, np.ndarray]:
+        """{group: (..., 4) quaternion} at times t [s], each in its group's local frame."""
+        t = np.asarray(t, dtype=float)
+        if not clamp and (np.any(t < 0) or np.any(t > self.duration)):
+            raise PlanningError(f"time outside the plan's range [0, {self.duration:g}] s")
+        t = np.clip(t, 0.0, self.duration)
+        return {name: self._group_quaternion(name, t) for name in self.paths}
+
+    def joint_angles(self, t) -> np.ndarray:
+        """(m, n) joint angles [rad] at sorted times t (m,) [s], clamped to [0, duration].
+
+        Each segment is solved as a path (IK continuity sample to sample) starting from the
+        joint angles of the keyframe it leaves, so a branch can never carry over from one
+        segment to the next.
+        """
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        if t.ndim != 1 or np.any(np.diff(t) < 0):
+            raise PlanningError("joint_angles: expected times sorted in increasing order, shape (m,)")
+        times = np.array([k.time for k in self.keyframes])
+        arriving = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
+        angles = np.empty((len(t), len(self.arm.joints)))
+        for k in np.unique(arriving):
+            rows = arriving == k
+            angles[rows] = self.arm.ik(self._ik_targets(t[rows]), previous=self.keyframes[k - 1].angles,
+                                       check_limits=False).angles
+        return angles
+
+    def _ik_targets(self, t: np.ndarray) -> dict[str, np.ndarray]:
+        """What IK solves at times t: orientations, but a 2-joint group its pointing direction."""
+        return {name: path.evaluate(t).direction if isinstance(path, DirectionPath)
+                else self._group_quaternion(name, t) for name, path in self.paths.items()}
+
+    def _group_quaternion(self, name: str, t: np.ndarray) -> np.ndarray:
+        path, group = self.paths[name], self.arm.groups[name]
+        if isinstance(path, AnglePath):
+            return rotation.from_axis_angle(group.axes[0], path.evaluate(t).angle)
+        if isinstance(path, DirectionPath):
+            return _pointing_quaternion(path, self._keyframe_orientations(name), t)
+        return path.evaluate(t).orientation
+
+    @cached_property
+    def _keyframe_orientations_by_group(self) -> dict[str, np.ndarray]:
+        return self.arm.group_orientations(np.stack([k.angles for k in self.keyframes]))
+
+    def _keyframe_orientations(self, name: str) -> np.ndarray:
+        return self._keyframe_orientations_by_group[name]
+
+
+def _pointing_quaternion(path: DirectionPath, keyframe_q: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """An orientation that points along the direction path: the keyframe's, swung by the
+    smallest rotation from the keyframe's direction to d(t) (the joints reach it exactly)."""
+    segment = np.clip(np.searchsorted(path.times, t, side="right") - 1, 0, len(path.times) - 2)
+    d0, d = path.directions[segment], path.evaluate(t).direction
+    return rotation.qmul(rotation.from_two_vectors(d0, d), keyframe_q[segment])
+
+
+# --- resolving waypoints to joint angles ------------------------------------------------
+
+def _fail(problems: list[str], where: str, waypoint: Waypoint, message: str) -> None:
+    problems.append(f"{where}: {waypoint.label}: {message}")
+
+
+def _resolve(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOptions,
+             where: str, problems: list[str]) -> np.ndarray:
+    """Joint angles (n,) [rad] that reach `waypoint` starting from `previous`."""
+    angles = previous.copy()
+    try:
+        if waypoint.tool is not None:
+            tool = waypoint.tool
+            # swivel 0 (elbow in the vertical plane through the target) unless the file says:
+            # predictable poses, rather than whatever swivel the previous pose happened to have
+            kwargs = {"swivel": 0.0 if tool.swivel is None else tool.swivel, "elbow": tool.elbow}
+            if tool.tool_pitch is not None:
+                kwargs["tool_pitch"] = tool.tool_pitch
+            angles = arm.ik_position(tool.position, previous=previous, **kwargs)
+        for name, target in waypoint.groups.items():
+            group = arm.groups.get(name)
+            if group is None:
+                _fail(problems, where, waypoint, f"{name}: the arm {arm.spec.name} has no {name} group "
+                                                 f"(groups: {', '.join(arm.groups)})")
+                continue
+            if target.angle is not None:
+                if group.kind != "S1":
+                    _fail(problems, where, waypoint, f"{name}: `angle` is for a 1-joint group; {name} has "
+                                                     f"{len(group.joint_indices)} joints")
+                    continue
+                angles[group.joint_indices[0]] = target.angle
+                arm.check_limits(angles)
+                continue
+            solution = arm.ik({name: target.orientation}, previous=angles, frame=target.frame)
+            residual = float(solution.residual[name])
+            if residual > options.residual_tolerance:
+                _fail(problems, where, waypoint,
+                      f"{name}: the {len(group.joint_indices)}-joint {name} cannot reach this orientation: "
+                      f"it misses it by {math.degrees(residual):.2f}° (tolerance "
+                      f"{math.degrees(options.residual_tolerance):.2f}°)")
+                continue
+            angles = solution.angles
+    except UnreachableError as e:
+        _fail(problems, where, waypoint, f"tool target unreachable: {e}")
+    except PlanningError as e:  # JointLimitError and layouts IK cannot solve
+        _fail(problems, where, waypoint, str(e))
+    return angles
+
+
+# --- timing ---------------------------------------------------------------------------
+
+@lru_cache(maxsize=None)
+def _peaks(easing: str) -> tuple[float, float]:
+    """Peak |s'(τ)| and |s''(τ)| of a time scaling (1.875 and 10/√3 for minimum-jerk).
+
+    A linear segment's acceleration is an impulse at its ends: not bounded here."""
+    profile = scale(easing, np.linspace(0.0, 1.0, 2001))
+    return float(np.max(np.abs(profile.ds))), float(np.max(np.abs(profile.dds)))
+
+
+def _auto_duration(arm: Arm, delta: np.ndarray, easing: str, options: PlanOptions) -> float:
+    """Shortest segment time [s] whose peak joint speed and acceleration stay in the limits,
+    assuming the joints move in proportion (the dense check afterwards corrects the rest)."""
+    peak_speed, peak_accel = _peaks(easing)
+    distance = np.abs(delta)
+    by_speed = peak_speed * distance / (options.speed_margin * arm.max_velocity)
+    by_accel = np.sqrt(peak_accel * distance / (options.speed_margin * arm.max_acceleration))
+    return float(max(options.min_segment, np.max(by_speed), np.max(by_accel)))
+
+
+def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
+         interpolation: str | None = None, easing: str | None = None,
+         options: PlanOptions = PlanOptions()) -> Plan:
+    """Plan the motion through `waypoints`; PlanningError lists every problem, by waypoint.
+
+    start: (n,) joint angles [rad] the arm is at; when it differs from the first waypoint a
+    lead-in segment timed from the limits comes first. Default: the first waypoint itself.
+    """
+    if isinstance(waypoints, WaypointFile):
+        where = str(waypoints.path)
+        interpolation = interpolation or waypoints.interpolation
+        easing = easing or waypoints.easing
+        items = list(waypoints.waypoints)
+    else:
+        where, items = "waypoints", list(waypoints)
+    interpolation, easing = interpolation or "slerp", easing or "minimum-jerk"
+    if not items:
+        raise PlanningError(f"{where}: no waypoints")
+
+    def located(wp: Waypoint) -> str:
+        return f"{where}:{wp.line}" if wp.line else where
+
+    problems: list[str] = []
+    previous = np.zeros(len(arm.joints)) if start is None else np.asarray(start, dtype=float)
+    targets = []
+    for wp in items:
+        previous = _resolve(wp, arm, previous, options, located(wp), problems)
+        targets.append(previous)
+    if problems:
+        raise PlanningError("\n".join(problems))
+
+    keyframes = _timed_keyframes(items, targets, arm, start, easing, options, located, problems)
+    if problems:
+        raise PlanningError("\n".join(problems))
+    for _ in range(options.stretch_rounds):
+        result = _build(arm, keyframes, interpolation, easing)
+        stretched = _check(result, options, located, problems)
+        if problems:
+            raise PlanningError("\n".join(problems))
+        if not stretched:
+            return result
+        keyframes = stretched
+    raise PlanningError(f"{where}: the velocity limits could not be met after "
+                        f"{options.stretch_rounds} rounds of stretching auto-timed segments")
+
+
+def _timed_keyframes(items, targets, arm: Arm, start, easing: str, options: PlanOptions, located,
+                     problems: list[str]) -> list[Keyframe]:
+    """Arrival times of every waypoint (plus start and hold keyframes)."""
+    frames: list[Keyframe] = []
+
+    def add(name, time, angles, timed_by, wp=None, segment_easing=easing):
+        frames.append(Keyframe(name, time, np.asarray(angles, dtype=float), timed_by, segment_easing, wp))
+
+    first, rest = items[0], list(zip(items[1:], targets[1:]))
+    origin = targets[0] if start is None else np.asarray(start, dtype=float)
+    moves = start is not None and np.max(np.abs(origin - targets[0])) > 1e-9
+    if first.time is not None and first.time > 0:  # the file says when to be at the first waypoint
+        add("start", 0.0, origin, "start")
+        rest = [(first, targets[0])] + rest
+        lead = 0.0
+    else:  # the first waypoint is the file's time 0; a move from elsewhere comes before it
+        lead = _auto_duration(arm, targets[0] - origin, easing, options) if moves else 0.0
+        if moves:
+            add("start", 0.0, origin, "start")
+        add(first.name, lead, targets[0], "limits" if moves else "file", first)
+        if first.hold:
+            add(f"{first.name} (hold)", lead + first.hold, targets[0], "hold", first)
+    for wp, angles in rest:
+        before = frames[-1]
+        segment_easing = wp.easing or easing
+        if wp.time is not None:
+            span, timed_by = wp.time + lead - before.time, "file"
+            if span <= 0:
+                problems.append(f"{located(wp)}: {wp.label}: time {wp.time:g} s leaves no time to get there "
+                                f"from {before.label}, reached at {before.time:g} s")
+                span = options.min_segment
+        elif wp.duration is not None:
+            span, timed_by = wp.duration, "file"
+        else:
+            span = _auto_duration(arm, angles - before.angles, segment_easing, options)
+            timed_by = "limits"
+        add(wp.name, before.time + span, angles, timed_by, wp, segment_easing)
+        if wp.hold:
+            add(f"{wp.name} (hold)", frames[-1].time + wp.hold, angles, "hold", wp)
+    return frames
+
+
+def _build(arm: Arm, keyframes: list[Keyframe], interpolation: str, easing: str) -> Plan:
+    """Per-group paths through the keyframes, each on its group's own manifold."""
+    times = np.array([k.time for k in keyframes])
+    angles = np.stack([k.angles for k in keyframes])
+    easings = [k.easing for k in keyframes[1:]]
+    orientations = arm.group_orientations(angles)
+    paths = {}
+    for name, group in arm.groups.items():
+        if group.kind == "S1":
+            paths[name] = AnglePath(times, angles[:, group.joint_indices[0]],
+                                    interpolation=interpolation, easing=easings)
+        elif group.kind == "S2":
+            directions = rotation.rotate(orientations[name], group.pointing)
+            paths[name] = DirectionPath(times, directions, interpolation=interpolation,
+                                        **({"easing": easings} if interpolation == "slerp" else {}))
+        else:
+            paths[name] = OrientationPath(times, orientations[name], interpolation=interpolation,
+                                          **({"easing": easings} if interpolation == "slerp" else {}))
+    return Plan(arm=arm, keyframes=keyframes, paths=paths, interpolation=interpolation)
+
+
+def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> list[Keyframe] | None:
+    """Solve the whole plan densely; record limit problems; stretched keyframes if any auto-timed
+    segment is too fast, else None (the plan stands, with its check samples stored)."""
+    arm, frames = result.arm, result.keyframes
+    times = np.array([k.time for k in frames])
+    t = np.unique(np.concatenate([  # check_rate, and at least _CHECK_SAMPLES in every segment
+        np.linspace(a, b, max(_CHECK_SAMPLES, int(math.ceil((b - a) * options.check_rate)) + 1))
+        for a, b in zip(times[:-1], times[1:])]))
+    angles = result.joint_angles(t)
+    segment = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)  # arriving keyframe
+
+    def name_segment(k: int) -> str:
+        """`file:line: segment a → b` for the segment arriving at keyframe k."""
+        wp = frames[k].waypoint
+        return f"{located(wp) if wp else 'plan'}: segment {frames[k - 1].label} → {frames[k].label}"
+
+    outside = (angles < arm.lower - 1e-9) | (angles > arm.upper + 1e-9)
+    if np.any(outside):
+        i, j = np.argwhere(outside)[0]
+        problems.append(
+            f"{name_segment(segment[i])}: joint {arm.joint_names[j]} would reach "
+            f"{math.degrees(angles[i, j]):.1f}° at t = {t[i]:.2f} s, outside its limits "
+            f"[{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]: the interpolated "
+            "orientation leaves the joint range; add a waypoint between these two")
+        return None
+
+    steps = np.abs(np.diff(angles, axis=0))  # interval i: t[i] .. t[i+1]
+    jumps = steps > _JUMP
+    if np.any(jumps):
+        i, j = np.argwhere(jumps)[0]
+        problems.append(
+            f"{name_segment(segment[i + 1])}: joint {arm.joint_names[j]} would jump "
+            f"{math.degrees(steps[i, j]):.0f}° between t = {t[i]:.3f} s and {t[i + 1]:.3f} s: the path passes "
+            "through or very near a singularity of the arm, where the joint angles change branch; add a "
+            "waypoint that steers around it")
+        return None
+    speed = steps / np.diff(t)[:, None]
+    interval_segment = segment[1:]
+    ratio = speed / arm.max_velocity
+    stretch = np.ones(len(frames))
+    for k in range(1, len(frames)):
+        in_segment = interval_segment == k
+        if not np.any(in_segment):
+            continue
+        worst = ratio[in_segment].max(axis=0)
+        j = int(np.argmax(worst))
+        if worst[j] <= 1.0 + 1e-6:
+            continue
+        if frames[k].timed_by == "file":
+            span = frames[k].time - frames[k - 1].time
+            problems.append(
+                f"{name_segment(k)} ({span:g} s): joint "
+                f"{arm.joint_names[j]} would need {math.degrees(worst[j] * arm.max_velocity[j]):.0f}°/s, above "
+                f"its limit {math.degrees(arm.max_velocity[j]):.0f}°/s; give this segment at least "
+                f"{span * worst[j]:.2f} s, or leave its time out to have it timed from the limits")
+        else:
+            stretch[k] = min(worst[j] * 1.05, _MAX_STRETCH)
+    if problems:
+        return None
+    if np.all(stretch == 1.0):
+        result.check_times, result.check_angles = t, angles
+        return None
+    spans = np.diff(times) * stretch[1:]
+    new_times = np.concatenate([[0.0], np.cumsum(spans)])
+    log.info("stretched %d auto-timed segment(s) to keep joint speeds within their limits",
+             int(np.sum(stretch > 1.0)))
+    return [Keyframe(k.name, float(nt), k.angles, k.timed_by, k.easing, k.waypoint)
+            for k, nt in zip(frames, new_times)]
