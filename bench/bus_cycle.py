@@ -210,7 +210,7 @@ def run_cycles(cycle, meter: Meter, arm) -> dict:
 
 def armctl_rig(arm, port: str, fast: bool, stack: ExitStack):
     """`DynamixelBackend` on `port`, torque on; returns (cycle function, port object, backend)."""
-    backend = stack.enter_context(DynamixelBackend(arm, port, status_period=1e9, fast_sync_read=fast))
+    backend = stack.enter_context(DynamixelBackend(arm, port, fast_sync_read=fast))
     backend.enable()
 
     def cycle(goal):

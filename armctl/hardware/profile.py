@@ -11,17 +11,14 @@ simulation in lockstep; the virtual servo bus advances it to the wall clock.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
 from armctl.config.arm import ArmSpec
-from armctl.errors import HardwareError
-from armctl.hardware.backend import JointState
 from armctl.dynamixel.table import MODELS_BY_NAME
-
-
+from armctl.errors import ShapeError
+from armctl.hardware.backend import BackendBase, JointState
 
 class Trapezoid(NamedTuple):
     """One joint's planned motion from (start, p0, v0) to rest at the goal, along `sign`."""
@@ -66,7 +63,7 @@ class Trapezoid(NamedTuple):
         return self.p0 + self.sign * d, self.sign * v
 
 
-class ProfileBackend:
+class ProfileBackend(BackendBase):
     """`Backend` whose joints move along ideal trapezoidal profiles.
 
     arm: the arm; initial: (n,) start angles [rad] (default zeros, clipped to the limits);
@@ -74,22 +71,20 @@ class ProfileBackend:
     """
 
     def __init__(self, arm: ArmSpec, *, initial=None, load=None):
-        self.arm = arm
-        self.joint_names = arm.joint_names
+        super().__init__(arm)
         n = len(arm.joints)
-        self._lower = np.array([j.limits[0] for j in arm.joints])
-        self._upper = np.array([j.limits[1] for j in arm.joints])
         start = np.zeros(n) if initial is None else np.asarray(initial, dtype=float)
         if start.shape != (n,):
-            raise ValueError(f"initial: expected {n} joint angles, got shape {start.shape}")
+            raise ShapeError(f"initial: expected {n} joint angles, got shape {start.shape}")
         self._load = np.zeros(n) if load is None else np.asarray(load, dtype=float)
         if self._load.shape != (n,):
-            raise ValueError(f"load: expected {n} torques, got shape {self._load.shape}")
+            raise ShapeError(f"load: expected {n} torques, got shape {self._load.shape}")
         servo_speed = [MODELS_BY_NAME[j.servo.model].max_velocity for j in arm.joints]
         self._vmax = np.minimum([j.max_velocity for j in arm.joints], servo_speed)
         self._amax = np.array([j.max_acceleration for j in arm.joints], dtype=float)
         self._time = 0.0
-        self._goal = np.clip(start, self._lower, self._upper)
+        self._goal = np.clip(start, self.lower, self.upper)
+        self._connected = False
         self._plans = [self._rest(p) for p in self._goal]
         self._enabled = np.zeros(n, dtype=bool)
 
@@ -110,53 +105,50 @@ class ProfileBackend:
                 self._plans[i] = self._rest(position[i])
 
     # --- lifecycle --------------------------------------------------------------------
-    def connect(self) -> None:
+    @property
+    def connected(self) -> bool:
+        return self._connected
+
+    @property
+    def label(self) -> str:
+        return f"the ideal servos of {self.arm.name}"
+
+    def _connect(self) -> None:
         """Nothing to open: the model is ready when built."""
+        self._connected = True
 
-    def close(self) -> None:
+    def _close(self) -> None:
         """Torque off: every joint stops where it is."""
-        self.disable()
+        self._disable(list(range(len(self.joint_names))))
+        self._connected = False
 
-    def __enter__(self) -> ProfileBackend:
-        self.connect()
-        return self
+    def _mask(self, indices: list[int]) -> np.ndarray:
+        mask = np.zeros(len(self.joint_names), dtype=bool)
+        mask[indices] = True
+        return mask
 
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def _mask(self, joints: Sequence[str] | None) -> np.ndarray:
-        if joints is None:
-            return np.ones(len(self.joint_names), dtype=bool)
-        unknown = [j for j in joints if j not in self.joint_names]
-        if unknown:
-            raise HardwareError(f"unknown joint(s) {', '.join(unknown)}; the arm has: {', '.join(self.joint_names)}")
-        return np.isin(self.joint_names, list(joints))
-
-    def enable(self, joints: Sequence[str] | None = None) -> None:
-        """Torque on for the named joints (all by default), holding their present position."""
-        mask = self._mask(joints) & ~self._enabled
+    def _enable(self, indices: list[int]) -> None:
+        """Torque on, holding the present position."""
+        mask = self._mask(indices) & ~self._enabled
         self._goal[mask] = self._states()[0][mask]
         self._enabled |= mask
         self._replan(mask)
 
-    def disable(self, joints: Sequence[str] | None = None) -> None:
+    def _disable(self, indices: list[int]) -> None:
         """Torque off: an ideal joint without torque stops dead where it is."""
-        mask = self._mask(joints)
+        mask = self._mask(indices)
         self._enabled &= ~mask
         self._replan(mask)
 
     # --- cycle ------------------------------------------------------------------------
-    def command(self, positions: np.ndarray) -> None:
-        """Goal positions (n,) [rad], clipped to the joint limits; enabled joints replan."""
-        goal = np.asarray(positions, dtype=float)
-        if goal.shape != self._goal.shape:
-            raise ValueError(f"positions: expected shape {self._goal.shape}, got {goal.shape}")
-        goal = np.clip(goal, self._lower, self._upper)
+    def _command(self, positions: np.ndarray) -> None:
+        """Goal positions (n,) [rad]; the enabled joints replan."""
+        goal = np.clip(positions, self.lower, self.upper)  # within LIMIT_SLACK of them already
         changed = goal != self._goal
         self._goal = goal
         self._replan(changed & self._enabled)
 
-    def read(self) -> JointState:
+    def _read(self) -> JointState:
         position, velocity = self._states()
         effort = np.where(self._enabled, self._load, 0.0)
         return JointState(self._time, position, velocity, effort)
@@ -164,6 +156,6 @@ class ProfileBackend:
     def now(self) -> float:
         return self._time
 
-    def wait_until(self, t: float) -> None:
+    def _wait_until(self, t: float) -> None:
         """Advance the model clock to `t` [s] (no-op if `t` is not ahead)."""
-        self._time = max(self._time, float(t))
+        self._time = max(self._time, t)

@@ -26,7 +26,6 @@ from armctl.control.runlog import read_run_log
 
 REPO = Path(__file__).resolve().parents[2]
 PRESENT_POSITION = 132
-STATUS_PERIOD = 0.5  # [s] DynamixelBackend's default status_period
 
 pytestmark = pytest.mark.usefixtures("patient_sdk")
 
@@ -66,14 +65,13 @@ def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_an
         emulator.send_signal(signal.SIGTERM)
         emulator.wait(timeout=30)
     assert emulator.returncode == 0
-    cycles, duration = (int(run.stdout.split("completed: ")[1].split(" of ")[0]),
-                        float(re.search(r"cycles at 100 Hz, ([\d.]+) s", run.stdout).group(1)))
+    cycles = int(run.stdout.split("completed: ")[1].split(" of ")[0])
     retries = int(re.search(r"retries=(\d+)", run.stdout).group(1))
     assert len(read_run_log(log).t) == cycles
     counted = json.loads(stats.read_text())
     assert counted["SYNC_WRITE"] == cycles  # one Goal_Position write a cycle, nothing else
-    # one Fast Sync Read a cycle, the retried ones again, and the status polls (voltage,
-    # temperature, error bits: at most two reads every STATUS_PERIOD) plus the reads at start
+    # one Fast Sync Read a cycle, the retried ones again, and the reads at start (the present
+    # position before planning from it, enable's hold, the controller's first read); no status polls
     extra = counted["FAST_SYNC_READ"] - cycles - retries
-    assert 0 <= extra <= 2 * (duration / STATUS_PERIOD + 1) + 4, counted
+    assert 0 <= extra <= 4, counted
     assert "SYNC_READ" not in counted  # the firmware has Fast Sync Read: no fallback

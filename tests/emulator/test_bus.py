@@ -26,7 +26,7 @@ from dynamixel_sdk import (
 
 from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
 from armctl.config import find_arm, load_arm
-from armctl.errors import HardwareError
+from armctl.errors import HardwareError, InputError
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.hardware.profile import ProfileBackend
 from armctl.dynamixel.codec import Instruction, instruction_packet, parse_packets
@@ -596,9 +596,9 @@ def test_profile_backend_checks_its_inputs():
     with pytest.raises(ValueError, match=r"initial: expected 3 joint angles, got shape \(2,\)"):
         ProfileBackend(arm, initial=[0.0, 0.0])
     backend = ProfileBackend(arm)
-    with pytest.raises(ValueError, match=r"positions: expected shape \(3,\), got \(4,\)"):
+    with pytest.raises(ValueError, match=r"command: expected shape \(3,\) for the joints j0, j1, j2, got \(4,\)"):
         backend.command(np.zeros(4))
-    with pytest.raises(HardwareError, match=r"unknown joint\(s\) elbow; the arm has: j0, j1, j2"):
+    with pytest.raises(InputError, match=r"unknown joint\(s\) elbow; the arm mixed has: j0, j1, j2"):
         backend.enable(["elbow"])
 
 
@@ -608,6 +608,7 @@ def test_profile_replans_from_motion_within_its_limits(first, second, switch):
     """A goal changed mid-move: speed and acceleration stay within limits, the joint rests at the goal."""
     arm = mixed_arm()
     backend = ProfileBackend(arm)
+    backend.connect()
     backend.enable(["j0"])
     backend.command(np.array([first, 0.0, 0.0]))
     vmax, amax, dt = min(3.0, MODELS_BY_NAME["XM430-W350"].max_velocity), 30.0, 1e-3

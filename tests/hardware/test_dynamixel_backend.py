@@ -145,7 +145,7 @@ def test_a_missing_port_says_what_to_check():
 
 def test_each_cycle_is_one_sync_write_and_one_fast_sync_read_and_the_arm_moves(vbus):
     goal = np.array([0.3, -0.2, 0.1, 0.4])
-    with DynamixelBackend(ARM4, vbus.port, status_period=60.0) as backend:
+    with DynamixelBackend(ARM4, vbus.port) as backend:
         backend.enable()
         backend.read()  # the first read polls status
         vbus.reset_stats()
@@ -165,7 +165,7 @@ def test_each_cycle_is_one_sync_write_and_one_fast_sync_read_and_the_arm_moves(v
 
 def test_plain_sync_read_when_a_firmware_lacks_fast_sync_read(vbus):
     vbus.servo(3).set("Firmware_Version", 44)  # below the X430's v45
-    with DynamixelBackend(ARM4, vbus.port, status_period=60.0) as backend:
+    with DynamixelBackend(ARM4, vbus.port) as backend:
         assert backend.fast_sync_read is False
         backend.read()
         vbus.reset_stats()
@@ -175,25 +175,23 @@ def test_plain_sync_read_when_a_firmware_lacks_fast_sync_read(vbus):
         assert vbus.stats() == {"SYNC_WRITE": 1, "SYNC_READ": 1 + backend.stats.retries - retried}
 
 
-def test_status_is_polled_at_the_lower_rate(vbus):
-    with DynamixelBackend(ARM4, vbus.port, status_period=0.05) as backend:
-        backend.read()
-        first = backend.status["elbow_pitch"]
+def test_read_is_one_transaction_and_status_is_read_on_request(vbus):
+    with DynamixelBackend(ARM4, vbus.port) as backend:
+        assert backend.status == {}
+        vbus.reset_stats()
+        retried = backend.stats.retries
+        for _ in range(20):
+            backend.read()
+        assert vbus.stats() == {"FAST_SYNC_READ": 20 + backend.stats.retries - retried}  # no status polls
+        vbus.reset_stats()
+        retried = backend.stats.retries
+        status = backend.poll_status()
+        assert vbus.stats() == {"FAST_SYNC_READ": 2 + backend.stats.retries - retried}  # voltage+temperature, errors
+        first = status["elbow_pitch"]
+        assert first is backend.status["elbow_pitch"]
         assert first.hardware_error == ()
         assert first.voltage == pytest.approx(vbus.servo(4).get("Present_Input_Voltage") * 0.1)
         assert first.temperature == vbus.servo(4).get("Present_Temperature")
-        vbus.reset_stats()
-        retried = backend.stats.retries
-        calls, start, poll_times = 0, time.monotonic(), []
-        while time.monotonic() - start < 0.12:
-            backend.read()
-            calls += 1
-            if backend.status["elbow_pitch"].time not in poll_times:
-                poll_times.append(backend.status["elbow_pitch"].time)
-        # each poll is 2 sync reads beside the cycle's one; 0.12 s at a 0.05 s period: 2 or 3
-        polls = (vbus.stats()["FAST_SYNC_READ"] - calls - (backend.stats.retries - retried)) / 2
-        assert polls == len(poll_times) - 1 and 1 <= polls <= 3 and calls > 3 * polls
-        assert all(b - a >= 0.05 for a, b in zip(poll_times, poll_times[1:]))
 
 
 def test_position_limits_are_written_when_asked():
@@ -253,7 +251,7 @@ def test_fast_sync_read_of_a_block_whose_bytes_hold_ff_ff_fd():
 
 def test_dropped_replies_are_retried_and_counted():
     with VirtualBus(ARM4, faults=Faults(drop=0.01, seed=3)) as bus:
-        with DynamixelBackend(ARM4, bus.port, retries=3, status_period=60.0) as backend:
+        with DynamixelBackend(ARM4, bus.port, retries=3) as backend:
             backend.enable()
             for _ in range(200):
                 backend.command(np.zeros(4))
@@ -329,13 +327,13 @@ def test_ctrl_c_while_waiting_for_a_reply_still_turns_torque_off(vbus):
 def test_bad_commands_are_refused_and_nothing_is_sent(vbus):
     with DynamixelBackend(ARM4, vbus.port) as backend:
         vbus.reset_stats()
-        with pytest.raises(ShapeError, match=r"expected positions of shape \(4,\).*got shape \(3,\)"):
+        with pytest.raises(ShapeError, match=r"command: expected shape \(4,\) for the joints .*got \(3,\)"):
             backend.command(np.zeros(3))
-        with pytest.raises(JointLimitError, match=r"joint elbow_pitch: commanded 3 rad is outside its limits"):
+        with pytest.raises(JointLimitError, match=r"command: joint elbow_pitch at 3.0 rad is outside its limits"):
             backend.command(np.array([0, 0, 0, 3.0]))
-        with pytest.raises(JointLimitError, match=r"joint shoulder_yaw: commanded nan rad"):
+        with pytest.raises(JointLimitError, match=r"command: joint shoulder_yaw at nan rad"):
             backend.command(np.array([math.nan, 0, 0, 0]))
-        with pytest.raises(InputError, match=r"unknown joint\(s\) wrist; the arm has shoulder_yaw"):
+        with pytest.raises(InputError, match=r"unknown joint\(s\) wrist; the arm armctl-4 has: shoulder_yaw"):
             backend.enable(["wrist"])
         assert vbus.stats() == {}
 

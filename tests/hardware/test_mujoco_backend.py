@@ -19,7 +19,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
-from armctl.errors import HardwareError, JointLimitError, ShapeError
+from armctl.errors import HardwareError, InputError, JointLimitError, ShapeError
 from armctl.hardware.backend import Backend
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.hardware.mujoco.backend import MujocoBackend
@@ -332,7 +332,7 @@ def test_realtime_wait_until_tracks_the_wall_clock():
         sim.wait_until(0.05)
         assert sim.now() == pytest.approx(0.05, abs=1e-12)  # the same steps as lockstep
         assert time.monotonic() - start >= 0.05 - 0.002  # and not sooner than the wall clock
-        with pytest.raises(HardwareError, match="wait_until: expected a finite time"):
+        with pytest.raises(InputError, match="wait_until: expected a finite time"):
             sim.wait_until(math.nan)
 
 
@@ -348,7 +348,7 @@ def test_bad_commands_are_refused_and_move_nothing(backend):
     with pytest.raises(ShapeError, match=r"command: expected shape \(4,\) for the joints waist, shoulder, "
                                          r"elbow, wrist, got \(3,\)"):
         backend.command([0, 0, 0])
-    with pytest.raises(HardwareError, match="unknown joint.*'knee'.*has waist, shoulder, elbow, wrist"):
+    with pytest.raises(InputError, match="unknown joint.*knee.*has: waist, shoulder, elbow, wrist"):
         backend.enable(["knee"])
     np.testing.assert_array_equal(backend.data.ctrl, before)
 
@@ -411,7 +411,7 @@ def test_weak_servo_sags_and_obeys_its_force_limit(backend):
     assert abs(state.position[1] - REACH_OUT[1]) > 0.1
     backend.clear_faults()
     np.testing.assert_array_equal(backend.model.actuator_forcerange[1], [-4.1, 4.1])
-    with pytest.raises(HardwareError, match="force limit of shoulder: expected a torque >= 0 N m, got -1"):
+    with pytest.raises(InputError, match="force limit of shoulder: expected a torque >= 0 N m, got -1"):
         backend.set_force_limit("shoulder", -1)
 
 

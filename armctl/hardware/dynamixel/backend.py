@@ -3,8 +3,10 @@
 Each control cycle is two transactions on the bus: `command` is ONE Sync Write of
 Goal_Position to every servo, `read` is ONE Fast Sync Read (or plain Sync Read where a
 servo's firmware lacks it, decided once at connect) of the block Present_Current/Load,
-Present_Velocity, Present_Position (addresses 126..135). Input voltage, temperature and
-Hardware_Error_Status are read every `status_period` seconds only.
+Present_Velocity, Present_Position (addresses 126..135), nothing else. A servo's hardware
+error shows in that read's status packets (their alert bit): its Hardware_Error_Status is
+then read and raised as a ServoError. Input voltage and temperature are read on request
+(`poll_status`).
 
 Units: positions [rad] through the joint's offset and direction (`servo_units`),
 velocities [rad/s], efforts [N m]: Present_Current [A] times the model's stall torque per
@@ -18,14 +20,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 
 from armctl.config.arm import ArmSpec, JointSpec
-from armctl.errors import HardwareError, InputError, JointLimitError, ShapeError
-from armctl.hardware.backend import JointState
+from armctl.errors import HardwareError, InputError
+from armctl.hardware.backend import BackendBase, JointState
 from armctl.hardware.dynamixel.bus import HARDWARE_ERROR_STATUS, DynamixelBus, check_latency_timer
 from armctl.dynamixel.table import (
     MODELS_BY_NAME,
@@ -59,7 +60,7 @@ class ServoInfo(NamedTuple):
 
 
 class ServoStatus(NamedTuple):
-    """The slowly polled state of one servo."""
+    """The slowly changing state of one servo, as `poll_status` read it."""
 
     time: float  # [s] backend clock
     voltage: float  # [V] input voltage
@@ -76,29 +77,24 @@ def _effort_scale(model: ServoModel) -> float:
     return math.nan
 
 
-class DynamixelBackend:
+class DynamixelBackend(BackendBase):
     """Dynamixel X-series servos of `arm` on serial `port`.
 
     baudrate: [bit/s], the arm file's bus.baudrate when None. retries: extra attempts for a
     transient communication failure. hold_on_close: keep torque on at close (default: off).
-    return_delay_us: Return_Delay_Time written at connect [us], 0..508. status_period: [s]
-    between polls of voltage, temperature and Hardware_Error_Status. write_position_limits:
+    return_delay_us: Return_Delay_Time written at connect [us], 0..508. write_position_limits:
     write the joint limits into Min/Max_Position_Limit at connect. fast_sync_read: force
     (True/False) or decide from the firmware (None).
     """
 
     def __init__(self, arm: ArmSpec, port: str, *, baudrate: int | None = None, retries: int = 3,
-                 hold_on_close: bool = False, return_delay_us: int = 0, status_period: float = 0.5,
+                 hold_on_close: bool = False, return_delay_us: int = 0,
                  write_position_limits: bool = False, fast_sync_read: bool | None = None):
+        super().__init__(arm)
         if not 0 <= return_delay_us <= 508:
             raise InputError(f"return_delay_us must be in 0..508 (2 us units), got {return_delay_us}")
-        if not status_period > 0:
-            raise InputError(f"status_period must be > 0 s, got {status_period}")
-        self.arm = arm
-        self.joint_names = arm.joint_names
         self.hold_on_close = hold_on_close
         self.return_delay_us = return_delay_us
-        self.status_period = status_period
         self.write_position_limits = write_position_limits
         self._fast_choice = fast_sync_read
         self._ids = tuple(j.servo.id for j in arm.joints)
@@ -108,8 +104,6 @@ class DynamixelBackend:
         self._velocity_unit = np.array([m.velocity_unit for m in self._models])
         self._effort_scale = np.array([_effort_scale(m) for m in self._models])
         self._current_unit = np.array([m.current_unit or math.nan for m in self._models])
-        self._lower = np.array([j.limits[0] for j in arm.joints]) - 1e-9  # [rad] round-off allowance
-        self._upper = np.array([j.limits[1] for j in arm.joints]) + 1e-9
         self._bus = DynamixelBus(port, baudrate or arm.bus.baudrate, retries=retries,
                                  labels={j.servo.id: j.name for j in arm.joints})
         self.servos: tuple[ServoInfo, ...] = ()
@@ -118,13 +112,15 @@ class DynamixelBackend:
         self.status: dict[str, ServoStatus] = {}
         self.current = np.full(len(self._ids), math.nan)  # [A] of the last read
         self._reachable: list[int] = []
-        self._last_status = -math.inf
         self._present = self._status = self._errors = self._writer = None  # made by connect
 
-    def _connected(self) -> None:
-        if self._writer is None or not self._bus.is_open:
-            raise HardwareError(f"the servos on {self._bus.port_name} are not connected: call connect() "
-                                "or use the backend in a with statement")
+    @property
+    def connected(self) -> bool:
+        return self._writer is not None and self._bus.is_open
+
+    @property
+    def label(self) -> str:
+        return f"the servos on {self._bus.port_name}"
 
     @staticmethod
     def _model_of(joint: JointSpec) -> ServoModel:
@@ -144,10 +140,8 @@ class DynamixelBackend:
         return self._bus
 
     # --- lifecycle ----------------------------------------------------------------------
-    def connect(self) -> None:
+    def _connect(self) -> None:
         """Open the port, verify every servo's model, configure them with torque off."""
-        if self._bus.is_open:
-            return
         try:
             self._bus.open()
             self.latency_timer_ms = check_latency_timer(self._bus.port_name)
@@ -168,9 +162,8 @@ class DynamixelBackend:
             self._writer = bus.sync_writer(GOAL_POSITION, GOAL_LENGTH)
             for servo_id in self._ids:
                 self._writer.addParam(servo_id, [0, 0, 0, 0])
-            self._last_status = -math.inf
         except BaseException:
-            self.close()
+            self._close()
             raise
 
     def _identify(self, joint: JointSpec, expected: ServoModel) -> ServoInfo:
@@ -209,7 +202,7 @@ class DynamixelBackend:
         if status:
             bus.raise_hardware_error(sid, status)
 
-    def close(self) -> None:
+    def _close(self) -> None:
         """Torque off (unless hold_on_close) on every servo that answered, then close the port."""
         if not self._bus.is_open:
             return
@@ -223,28 +216,11 @@ class DynamixelBackend:
         finally:
             self._bus.close()
             self._reachable = []
-
-    def __enter__(self) -> DynamixelBackend:
-        self.connect()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+            self._writer = None
 
     # --- torque -------------------------------------------------------------------------
-    def _select(self, joints: Sequence[str] | None) -> list[int]:
-        if joints is None:
-            return list(range(len(self._ids)))
-        index = {name: i for i, name in enumerate(self.joint_names)}
-        unknown = [name for name in joints if name not in index]
-        if unknown:
-            raise InputError(f"unknown joint(s) {', '.join(unknown)}; the arm has {', '.join(self.joint_names)}")
-        return [index[name] for name in joints]
-
-    def enable(self, joints: Sequence[str] | None = None) -> None:
-        """Torque on, holding the present position; all joints, or the named ones."""
-        chosen = self._select(joints)
-        self._connected()
+    def _enable(self, chosen: list[int]) -> None:
+        """Torque on, holding the present position."""
         self._bus.sync_read(self._present, "reading present position")
         for i in chosen:
             sid = self._ids[i]
@@ -252,10 +228,9 @@ class DynamixelBackend:
             self._bus.write(sid, self._models[i].register("Goal_Position"), present)
             self._bus.torque(sid, True)
 
-    def disable(self, joints: Sequence[str] | None = None) -> None:
-        """Torque off: the joints go limp; all joints, or the named ones."""
-        self._connected()
-        for i in self._select(joints):
+    def _disable(self, chosen: list[int]) -> None:
+        """Torque off: the joints go limp."""
+        for i in chosen:
             self._bus.torque(self._ids[i], False)
 
     def reboot(self, servo_id: int) -> None:
@@ -272,29 +247,16 @@ class DynamixelBackend:
         self._configure(self.servos[i], self.arm.joints[i])
 
     # --- the control cycle --------------------------------------------------------------
-    def command(self, positions: np.ndarray) -> None:
-        """Goal positions (n,) [rad] in one Sync Write; out-of-limit or non-finite input is refused."""
-        q = np.asarray(positions, dtype=float)
-        if q.shape != (len(self._ids),):
-            raise ShapeError(f"command: expected positions of shape ({len(self._ids)},) for joints "
-                             f"{', '.join(self.joint_names)}, got shape {q.shape}")
-        inside = (q >= self._lower) & (q <= self._upper)  # False for NaN too
-        if not inside.all():
-            i = int(np.argmin(inside))
-            name, limits = self.joint_names[i], self.arm.joints[i].limits
-            raise JointLimitError(f"joint {name}: commanded {q[i]:.6g} rad is outside its limits "
-                                  f"[{limits[0]:.6g}, {limits[1]:.6g}] rad; no servo was moved",
-                                  joint=name, angle=float(q[i]), limit=limits)
-        self._connected()
-        ticks = radians_to_ticks(q, offset=self._offsets, direction=self._directions)
+    def _command(self, positions: np.ndarray) -> None:
+        """Goal positions (n,) [rad] in one Sync Write."""
+        ticks = radians_to_ticks(positions, offset=self._offsets, direction=self._directions)
         writer = self._writer
         for servo_id, tick in zip(self._ids, ticks.tolist()):
             writer.changeParam(servo_id, list(tick.to_bytes(4, "little", signed=True)))
         self._bus.transact("sync write of Goal_Position", None, lambda: (None, writer.txPacket(), 0))
 
-    def read(self) -> JointState:
+    def _read(self) -> JointState:
         """Present position [rad], velocity [rad/s], effort [N m] of every joint, in ONE sync read."""
-        self._connected()
         self._bus.sync_read(self._present, "reading present state")
         t = self.now()
         data = self._present.data_dict
@@ -303,16 +265,15 @@ class DynamixelBackend:
         velocity = self._directions * raw["velocity"] * self._velocity_unit
         effort = self._directions * raw["effort"] * self._effort_scale
         self.current = raw["effort"] * self._current_unit
-        if t - self._last_status >= self.status_period:
-            self.poll_status()
         return JointState(t, position, velocity, effort)
 
     def poll_status(self) -> dict[str, ServoStatus]:
-        """Read voltage, temperature and Hardware_Error_Status; ServoError if a servo has an error."""
+        """Read voltage, temperature and Hardware_Error_Status (two sync reads) into `status`;
+        ServoError if a servo has a hardware error."""
+        self.require_connected()
         bus, t = self._bus, self.now()
         bus.sync_read(self._status, "reading input voltage and temperature")
         bus.sync_read(self._errors, "reading Hardware_Error_Status")
-        self._last_status = t
         errors = {servo.id: bytes(self._errors.data_dict[servo.id])[0] for servo in self.servos}
         for servo in self.servos:
             block = bytes(self._status.data_dict[servo.id])
@@ -327,7 +288,7 @@ class DynamixelBackend:
         """Monotonic wall time [s]."""
         return time.monotonic()
 
-    def wait_until(self, t: float) -> None:
+    def _wait_until(self, t: float) -> None:
         """Sleep until the monotonic clock reaches `t` [s] (returns at once if it has)."""
         delay = t - time.monotonic()
         if delay > 0:

@@ -14,15 +14,14 @@ import struct
 import threading
 import time
 import zlib
-from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from armctl.config.arm import ArmSpec
-from armctl.errors import HardwareError, JointLimitError, ShapeError
-from armctl.hardware.backend import JointState
+from armctl.errors import HardwareError, InputError
+from armctl.hardware.backend import BackendBase, JointState
 from armctl.scene.model import build_model, joint_qpos_indices
 
 logger = logging.getLogger(__name__)
@@ -52,7 +51,7 @@ def write_png(path: Path, pixels: np.ndarray) -> None:
                      + chunk(b"IEND", b""))
 
 
-class MujocoBackend:
+class MujocoBackend(BackendBase):
     """The arm `arm` simulated in MuJoCo: its joints are position-controlled servos.
 
     realtime: pace `wait_until` to the monotonic clock; viewer: show the passive MuJoCo viewer
@@ -61,8 +60,7 @@ class MujocoBackend:
 
     def __init__(self, arm: ArmSpec, *, realtime: bool = False, viewer: bool = False,
                  timestep: float | None = None):
-        self.arm = arm
-        self.joint_names = arm.joint_names
+        super().__init__(arm)
         self.realtime = realtime
         self.viewer = viewer
         self.timestep = timestep
@@ -76,10 +74,16 @@ class MujocoBackend:
 
     # -- lifecycle ---------------------------------------------------------------------
 
-    def connect(self) -> None:
+    @property
+    def connected(self) -> bool:
+        return self._model is not None
+
+    @property
+    def label(self) -> str:
+        return f"simulation of {self.arm.name}"
+
+    def _connect(self) -> None:
         """Build the model and data; the joints start at zero angles with torque off."""
-        if self._model is not None:
-            raise HardwareError(f"simulation of {self.arm.name} is already connected")
         if self.viewer and not display_available():
             raise HardwareError("the MuJoCo viewer needs a display and neither $DISPLAY nor $WAYLAND_DISPLAY "
                                 "is set; run without the viewer (or set a display)")
@@ -104,11 +108,9 @@ class MujocoBackend:
         logger.info("simulating %s: %d joints, timestep %g s", self.arm.name, len(self.joint_names),
                     model.opt.timestep)
 
-    def close(self) -> None:
-        """Torque off and release the simulation; safe to call twice."""
-        if self._model is None:
-            return
-        self.disable()
+    def _close(self) -> None:
+        """Torque off and release the simulation."""
+        self._disable(range(len(self.joint_names)))
         if self._viewer is not None:
             self._viewer.close()
             for thread in self._viewer_threads:
@@ -116,44 +118,23 @@ class MujocoBackend:
             self._viewer = None
         self._model = self._data = None
 
-    def __enter__(self) -> MujocoBackend:
-        if self._model is None:
-            self.connect()
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
     # -- torque ------------------------------------------------------------------------
 
     def _group_bits(self, model: mujoco.MjModel, indices) -> int:
         """The `opt.disableactuator` bits of the joints `indices` (one actuator group each)."""
         return sum(1 << int(model.actuator_group[self._actuator[i]]) for i in indices)
 
-    def _indices(self, joints: Sequence[str] | None) -> list[int]:
-        if joints is None:
-            return list(range(len(self.joint_names)))
-        if isinstance(joints, str):
-            joints = [joints]
-        unknown = [j for j in joints if j not in self.joint_names]
-        if unknown:
-            raise HardwareError(f"unknown joint(s) {', '.join(map(repr, unknown))}; "
-                                f"the arm {self.arm.name} has {', '.join(self.joint_names)}")
-        return [self.joint_names.index(j) for j in joints]
-
-    def enable(self, joints: Sequence[str] | None = None) -> None:
-        """Torque on, holding the present position; all joints, or the named ones."""
+    def _enable(self, indices: list[int]) -> None:
         model, data = self._physics()
-        indices = self._indices(joints)
         for i in indices:
             data.ctrl[self._actuator[i]] = data.qpos[self._qpos[i]]
         model.opt.disableactuator &= ~self._group_bits(model, indices)
         mujoco.mj_forward(model, data)
 
-    def disable(self, joints: Sequence[str] | None = None) -> None:
-        """Torque off (the actuators exert exactly 0): all joints, or the named ones."""
+    def _disable(self, indices) -> None:
+        """Torque off: the actuators exert exactly 0."""
         model, data = self._physics()
-        model.opt.disableactuator |= self._group_bits(model, self._indices(joints))
+        model.opt.disableactuator |= self._group_bits(model, indices)
         mujoco.mj_forward(model, data)
 
     def enabled(self) -> np.ndarray:
@@ -165,8 +146,7 @@ class MujocoBackend:
     # -- state -------------------------------------------------------------------------
 
     def _physics(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
-        if self._model is None:
-            raise HardwareError(f"simulation of {self.arm.name} is not connected: call connect() first")
+        self.require_connected()
         return self._model, self._data
 
     @property
@@ -179,36 +159,20 @@ class MujocoBackend:
         """The live MjData."""
         return self._physics()[1]
 
-    def read(self) -> JointState:
+    def _read(self) -> JointState:
         """Positions [rad], velocities [rad/s] and actuator torques [N m] at simulation time."""
-        _, data = self._physics()
+        data = self._data
         return JointState(time=float(data.time), position=data.qpos[self._qpos].copy(),
                           velocity=data.qvel[self._dof].copy(),
                           effort=data.actuator_force[self._actuator].copy())
 
-    def _checked_angles(self, positions, what: str) -> np.ndarray:
-        angles = np.asarray(positions, dtype=float)
-        n = len(self.joint_names)
-        if angles.shape != (n,):
-            raise ShapeError(f"{what}: expected shape ({n},) for the joints {', '.join(self.joint_names)}, "
-                             f"got {angles.shape}")
-        for name, angle, joint in zip(self.joint_names, angles, self.arm.joints):
-            lower, upper = joint.limits
-            if not (math.isfinite(angle) and lower <= angle <= upper):
-                raise JointLimitError(f"{what}: joint {name} at {float(angle)!r} rad is outside its limits "
-                                      f"[{lower:g}, {upper:g}] rad; nothing was moved",
-                                      joint=name, angle=float(angle), limit=(lower, upper))
-        return angles
-
-    def command(self, positions: np.ndarray) -> None:
-        """Goal positions (n,) [rad], within the joint limits."""
-        _, data = self._physics()
-        data.ctrl[self._actuator] = self._checked_angles(positions, "command")
+    def _command(self, positions: np.ndarray) -> None:
+        self._data.ctrl[self._actuator] = positions
 
     def set_positions(self, positions: np.ndarray) -> None:
         """Place the arm at `positions` (n,) [rad] at rest; enabled joints hold there."""
+        angles = self.checked_positions(positions, "set_positions")
         model, data = self._physics()
-        angles = self._checked_angles(positions, "set_positions")
         data.qpos[self._qpos] = angles
         data.qvel[self._dof] = 0.0
         data.ctrl[self._actuator] = angles
@@ -220,11 +184,9 @@ class MujocoBackend:
         """Simulation time [s]."""
         return float(self._physics()[1].time)
 
-    def wait_until(self, t: float) -> None:
+    def _wait_until(self, t: float) -> None:
         """Step the physics until simulation time >= `t` [s] (and, with realtime, the wall clock too)."""
-        model, data = self._physics()
-        if not math.isfinite(t):
-            raise HardwareError(f"wait_until: expected a finite time [s], got {t!r}")
+        model, data = self._model, self._data
         dt = model.opt.timestep
         steps = math.ceil((t - data.time) / dt - _STEP_TOLERANCE)
         if steps <= 0:
@@ -262,18 +224,18 @@ class MujocoBackend:
 
     def set_force_limit(self, joint: str, torque: float) -> None:
         """Emulate a weak servo: joint `joint` exerts at most `torque` [N m] (>= 0)."""
-        model, _ = self._physics()
         if not (math.isfinite(torque) and torque >= 0):
-            raise HardwareError(f"force limit of {joint}: expected a torque >= 0 N m, got {torque!r}")
-        i, = self._indices([joint])
+            raise InputError(f"force limit of {joint}: expected a torque >= 0 N m, got {torque!r}")
+        i, = self.joint_indices(joint)
+        model, _ = self._physics()
         model.actuator_forcerange[self._actuator[i]] = (-torque, torque)
 
     def block_joint(self, joint: str, lower: float, upper: float) -> None:
         """Emulate an obstacle: joint `joint` meets a hard stop outside [lower, upper] [rad]."""
-        model, _ = self._physics()
         if not lower < upper:
-            raise HardwareError(f"block of {joint}: expected lower < upper, got [{lower!r}, {upper!r}]")
-        i, = self._indices([joint])
+            raise InputError(f"block of {joint}: expected lower < upper, got [{lower!r}, {upper!r}]")
+        i, = self.joint_indices(joint)
+        model, _ = self._physics()
         model.jnt_range[self._joint_id[i]] = (lower, upper)
 
     def clear_faults(self) -> None:
