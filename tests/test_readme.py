@@ -67,7 +67,7 @@ def virtual_bus(workdir):
     assert process.returncode == 0
 
 
-def test_the_readme_shows_the_commands_of_design_md():
+def test_the_readme_shows_the_documented_commands():
     commands = " ".join(readme_commands())
     for sub in ("armctl run", "armctl plan", "armctl check", "armctl scan", "armctl emulate"):
         assert sub in commands

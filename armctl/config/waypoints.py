@@ -15,18 +15,17 @@ from pathlib import Path
 import numpy as np
 
 from armctl import rotation
-from armctl.config.arm import UNITS
+from armctl.config.arm import GROUPS, UNITS
 from armctl.config.yamltree import (
     INVALID, Mapping, Node, Problems, checked, choice, number, numbers, read_yaml, sequence, text,
 )
 from armctl.errors import ConfigProblem
+from armctl.trajectory.paths import INTERPOLATIONS
+from armctl.trajectory.timing import EASINGS
 
 log = logging.getLogger(__name__)
 
-INTERPOLATIONS = ("slerp", "c1", "c2")  # piecewise slerp | C1 Catmull-Rom | C2 tangent-space spline
-EASINGS = ("minimum-jerk", "linear")
-FRAMES = ("local", "world")
-GROUP_NAMES = ("shoulder", "elbow", "wrist")
+FRAMES = ("local", "world")  # a group target's frame: its parent link's, or the world (base) frame
 _NORM_TOLERANCE = 1e-6  # a quaternion further than this from unit norm is normalised with a warning
 
 
@@ -136,7 +135,7 @@ def _waypoint(index: int, node: Node, unit: float, problems: Problems) -> Waypoi
     hold = entry.optional("hold", checked(number, _non_negative), default=0.0)
     easing = entry.optional("easing", choice(*EASINGS), default=None)
     groups = {}
-    for group in GROUP_NAMES:
+    for group in GROUPS:
         found = entry.get(group, required=False)
         if found is not None:
             groups[group] = _group_target(found, unit, problems)

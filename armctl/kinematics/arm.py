@@ -31,6 +31,7 @@ from armctl import rotation
 from armctl.kinematics.chain import chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec
 from armctl.config import find_arm, load_arm
+from armctl.config.waypoints import FRAMES
 from armctl.errors import InputError, JointLimitError, PlanningError, QuaternionError, ShapeError
 from armctl.kinematics.group_ik import (DIRECTION, ORIENTATION, PREVIOUS_NOT_FINITE, check_davenport_axes, check_pointing,
                              default_pointing, solve_arm)
@@ -38,7 +39,6 @@ from armctl.kinematics.group_ik import (DIRECTION, ORIENTATION, PREVIOUS_NOT_FIN
 log = logging.getLogger(__name__)
 
 KINDS = {3: "S3", 2: "S2", 1: "S1"}
-FRAMES = ("local", "world")
 GIMBAL_TOLERANCE = 1e-3  # [rad] distance from a singularity at which a group's first angle is held
 
 

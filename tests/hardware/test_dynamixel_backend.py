@@ -346,7 +346,7 @@ def test_offset_and_direction_round_trip_for_every_model(model):
         backend.enable()
         state = settle(backend, np.array([goal]), 0.8)  # the ideal servo needs ≈ 0.25 s: margin for load
         resolution = MODELS_BY_NAME[model].resolution
-        # DESIGN.md: ticks = centre + (offset + direction * angle) * resolution / (2 pi)
+        # docs/arm-files.md: ticks = centre + (offset + direction * angle) * resolution / (2 pi)
         expected = round(resolution / 2 + (offset + direction * goal) * resolution / (2 * math.pi))
         assert bus.servo(1).get("Goal_Position") == expected
         assert bus.servo(1).get("Present_Position") == expected

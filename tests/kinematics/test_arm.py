@@ -53,7 +53,7 @@ def test_from_config_takes_a_spec_a_path_or_a_preset_name():
         assert arm.spec == spec or arm.spec.joints == spec.joints
 
 
-def test_presets_have_the_groups_of_the_brief():
+def test_presets_have_their_documented_groups():
     kinds = {name: {g.name: g.kind for g in Arm.from_config(name).groups.values()} for name in PRESETS}
     assert kinds == {"armctl-4": {"shoulder": "S3", "elbow": "S1"},
                      "armctl-6": {"shoulder": "S3", "elbow": "S1", "wrist": "S2"},
