@@ -10,13 +10,22 @@ is taken after stuffing and the CRC is computed over the stuffed packet. Status 
 carry INST 0x55 and an ERR byte before the parameters: bit 7 is the hardware alert,
 bits 0..6 an `ErrorCode`. Fast Sync/Bulk Read replies are one combined, unstuffed status
 packet (`fast_read_status`).
+
+The one codec of the project: the virtual bus builds and parses packets with it, and the
+dynamixel-sdk work-arounds take its CRC and stuffing. Functions that take packet bytes also
+take a list of ints, the form dynamixel-sdk holds packets in.
 """
 
 from __future__ import annotations
 
+import array
 import enum
-from collections.abc import Iterable, Iterator
-from typing import NamedTuple
+import functools
+import sys
+from collections.abc import Iterable, Iterator, Sequence
+from typing import NamedTuple, TypeVar
+
+import numpy as np
 
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST_ID = 0xFE
@@ -24,6 +33,16 @@ MAX_ID = 0xFC  # 252
 STATUS = 0x55
 ALERT = 0x80  # ERR bit 7: the device has a hardware error (see Hardware Error Status)
 MAX_LENGTH = 1024  # longest LEN this codec accepts; longer headers are noise
+# Byte positions in a packet: the header is 0..3; LEN is 2 bytes, little-endian; ERR is in
+# status packets only. INSTRUCTION_INDEX is also the size of the header, ID and LEN.
+ID_INDEX, LENGTH_INDEX, INSTRUCTION_INDEX, ERROR_INDEX = 4, 5, 7, 8
+CRC_SIZE = 2
+FAST_READ_OVERHEAD = 4  # bytes around each device's data in a Fast Sync/Bulk Read reply: ERR, ID, CRC
+
+_STUFFING_PATTERN = b"\xff\xff\xfd"  # cannot overlap itself: it ends in FD and starts with FF
+_STUFFED = _STUFFING_PATTERN + b"\xfd"
+
+Body = TypeVar("Body", bytes, list)
 
 
 class Instruction(enum.IntEnum):
@@ -68,44 +87,91 @@ def _crc_table() -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc_table()
+_VECTOR_MIN = 200  # bytes from which the table of byte contributions beats the word loop (measured)
+_VECTOR_MAX = INSTRUCTION_INDEX + MAX_LENGTH - CRC_SIZE  # bytes under the CRC of the longest packet
 
 
-def crc16(data: bytes | bytearray, crc: int = 0) -> int:
-    """The Protocol 2.0 CRC of `data`, continuing from `crc` (0 for a fresh packet)."""
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _CRC_TABLE[((crc >> 8) ^ byte) & 0xFF]
+@functools.cache
+def _word_table() -> tuple[int, ...]:
+    """The CRC (from 0) of each two bytes w = b0 << 8 | b1: the loop's step, crc = table[crc ^ w].
+
+    Sixteen bits shift a 16-bit CRC out whole, so two bytes at a time is one lookup. 64 k
+    entries, built on first use (a few ms).
+    """
+    table = np.array(_CRC_TABLE, dtype=np.uint32)
+    words = np.arange(1 << 16, dtype=np.uint32)
+    first = table[words >> 8]
+    return tuple((((first << 8) & 0xFFFF) ^ table[((first >> 8) ^ words) & 0xFF]).tolist())
+
+
+@functools.cache
+def _contributions() -> tuple[np.ndarray, np.ndarray]:
+    """The CRC (from 0) of byte b followed by k zero bytes, flat at [256 k + b]; and 256 k, k descending.
+
+    The CRC is linear over GF(2), so the CRC of a message is the XOR of its bytes'
+    contributions: one fancy-index and one reduce instead of a Python loop. 512 kB, built
+    on first use (a few ms).
+    """
+    table = np.array(_CRC_TABLE, dtype=np.uint16)
+    rows = np.empty((_VECTOR_MAX, 256), dtype=np.uint16)
+    rows[0] = table
+    for k in range(1, _VECTOR_MAX):
+        crc = rows[k - 1]
+        rows[k] = (crc << 8) ^ table[crc >> 8]
+    rows.setflags(write=False)
+    starts = np.arange(_VECTOR_MAX - 1, -1, -1, dtype=np.intp) * 256
+    return rows.ravel(), starts
+
+
+def crc16(data: bytes | Sequence[int], crc: int = 0) -> int:
+    """The Protocol 2.0 CRC of `data`, continuing from `crc` (0 for a fresh packet).
+
+    Polynomial 0x8005, not reflected (dynamixel-sdk's ``updateCRC``). A loop over two bytes a
+    step; from 200 bytes on, a fresh CRC is the XOR of table lookups in numpy instead.
+    """
+    size = len(data)
+    data = bytes(data)
+    if crc == 0 and _VECTOR_MIN <= size <= _VECTOR_MAX:
+        flat, starts = _contributions()
+        values = np.frombuffer(data, dtype=np.uint8)
+        return int(np.bitwise_xor.reduce(flat[starts[_VECTOR_MAX - size:] + values]))
+    even = size & ~1
+    words = array.array("H", data[:even])
+    if sys.byteorder == "little":
+        words.byteswap()  # b0 << 8 | b1: the CRC reads the first byte first
+    table = _word_table()
+    for word in words:
+        crc = table[crc ^ word]
+    if even < size:
+        crc = ((crc << 8) & 0xFFFF) ^ _CRC_TABLE[(crc >> 8) ^ data[-1]]
     return crc
 
 
-def stuff(body: bytes) -> bytes:
+def stuff(body: Body) -> Body:
     """Insert FD after each FF FF FD in `body` (INST..PARAM; the header precedes it on the wire).
 
     The header's own FF FF FD is not part of `body`, but a body starting FD after a header
-    ending 00 cannot form the pattern, so only FF FF FD inside the body matters.
+    ending 00 cannot form the pattern, so only FF FF FD inside the body matters. Returns
+    bytes, or a list of ints for a list (dynamixel-sdk's packets).
     """
-    out = bytearray()
-    for byte in body:
-        out.append(byte)
-        if byte == 0xFD and out[-3:-1] == b"\xff\xff":
-            out.append(0xFD)
-    return bytes(out)
+    out = bytes(body).replace(_STUFFING_PATTERN, _STUFFED)
+    return list(out) if isinstance(body, list) else out
 
 
-def destuff(body: bytes) -> bytes:
-    """Remove the FD added after each FF FF FD: the inverse of `stuff`."""
-    out = bytearray()
-    i = 0
-    while i < len(body):
-        out.append(body[i])
-        if body[i] == 0xFD and out[-3:-1] == b"\xff\xff" and i + 1 < len(body) and body[i + 1] == 0xFD:
-            i += 1  # skip the stuffing byte
-        i += 1
-    return bytes(out)
+def destuff(body: Body) -> Body:
+    """Remove the FD added after each FF FF FD: the inverse of `stuff`, of the same kinds."""
+    out = bytes(body).replace(_STUFFED, _STUFFING_PATTERN)
+    return list(out) if isinstance(body, list) else out
+
+
+def length_field(packet: bytes | Sequence[int]) -> int:
+    """The LEN of a packet (INST, parameters and CRC, stuffed)."""
+    return packet[LENGTH_INDEX] | packet[LENGTH_INDEX + 1] << 8
 
 
 def _frame(packet_id: int, body: bytes) -> bytes:
     """Header, ID, LEN and CRC around an already stuffed (or deliberately unstuffed) body."""
-    length = len(body) + 2
+    length = len(body) + CRC_SIZE
     head = HEADER + bytes([packet_id, length & 0xFF, length >> 8])
     crc = crc16(head + body)
     return head + body + bytes([crc & 0xFF, crc >> 8])
@@ -133,7 +199,7 @@ class FastReadPart(NamedTuple):
 
 def fast_read_length(data_lengths: Iterable[int]) -> int:
     """LEN of a Fast Sync/Bulk Read reply whose devices send these DATA lengths."""
-    return 1 + sum(n + 4 for n in data_lengths)
+    return 1 + sum(n + FAST_READ_OVERHEAD for n in data_lengths)  # INST, then each device's part
 
 
 def fast_read_chunks(parts: Iterable[FastReadPart], length: int | None = None) -> list[bytes]:
@@ -212,24 +278,24 @@ class PacketReader:
             del buf[: max(0, len(buf) - 2)]  # keep a possible partial header
             return None
         del buf[:start]
-        if len(buf) < 7:
+        if len(buf) < INSTRUCTION_INDEX:
             return None
-        length = buf[5] | buf[6] << 8
-        if buf[3] != 0x00 or buf[4] == 0xFD or buf[4] == 0xFF or not 3 <= length <= MAX_LENGTH:
+        length, packet_id = length_field(buf), buf[ID_INDEX]
+        if buf[3] != HEADER[3] or packet_id in (0xFD, 0xFF) or not 3 <= length <= MAX_LENGTH:
             del buf[:1]  # not a real header: resynchronise one byte later
             return False
-        total = 7 + length
+        total = INSTRUCTION_INDEX + length
         if len(buf) < total:
             return None
         raw = bytes(buf[:total])
         del buf[:total]
-        if crc16(raw[:-2]) != (raw[-2] | raw[-1] << 8):
+        if crc16(raw[:-CRC_SIZE]) != (raw[-2] | raw[-1] << 8):
             self.crc_failures += 1
             return False
-        body = destuff(raw[7:-2])
+        body = destuff(raw[INSTRUCTION_INDEX:-CRC_SIZE])
         if body[0] == STATUS and len(body) >= 2:
-            return Packet(raw[4], body[0], body[2:], body[1])
-        return Packet(raw[4], body[0], body[1:])
+            return Packet(packet_id, body[0], body[2:], body[1])
+        return Packet(packet_id, body[0], body[1:])
 
 
 def parse_packets(data: bytes) -> list[Packet]:

@@ -135,6 +135,22 @@ def test_crc_agrees_with_the_sdk(data):
     assert crc16(data) == Protocol2PacketHandler().updateCRC(0, list(data), len(data))
 
 
+@pytest.mark.parametrize("servos", [1, 7, 8, 100, 203])  # 17 .. 1027 bytes under the CRC: loop, tables
+def test_crc_of_long_sync_writes_agrees_with_the_sdk(servos):
+    # The e-manual's Sync Write (Goal Position 116, 4 bytes) extended to `servos` servos.
+    params = h("7400 0400") + b"".join(bytes([i % 253]) + (150 + i).to_bytes(4, "little") for i in range(servos))
+    packet = instruction_packet(BROADCAST_ID, Instruction.SYNC_WRITE, params)
+    expected = Protocol2PacketHandler().updateCRC(0, list(packet[:-2]), len(packet) - 2)
+    assert crc16(packet[:-2]) == crc16(list(packet[:-2])) == expected == packet[-2] | packet[-1] << 8
+    assert crc16(packet[9:-2], crc16(packet[:9])) == expected  # the loop, continuing from a piece
+
+
+def test_stuffing_keeps_the_sdk_list_form():
+    body = list(h("55 00 FFFFFD 00 FFFD FD"))
+    assert stuff(body) == list(h("55 00 FFFFFDFD 00 FFFD FD")) and destuff(stuff(body)) == body
+    assert stuff(bytes(body)) == bytes(stuff(body))
+
+
 def test_crc_continues_across_pieces():
     data = h("FFFFFD00 01 0700 55 00 060426")
     assert crc16(data[7:], crc16(data[:7])) == crc16(data)

@@ -22,13 +22,9 @@ from dynamixel_sdk.robotis_def import COMM_PORT_BUSY, COMM_RX_TIMEOUT, COMM_SUCC
 from hypothesis import given
 from hypothesis import strategies as st
 
-from armctl.hardware.dynamixel.sdk_fixes import (
-    ExclusivePortHandler,
-    PacketHandler,
-    crc16,
-    stuff,
-    unstuff,
-)
+from armctl.dynamixel.codec import crc16, stuff
+from armctl.dynamixel.codec import destuff as unstuff
+from armctl.hardware.dynamixel.sdk_fixes import ExclusivePortHandler, PacketHandler
 
 pytestmark = pytest.mark.usefixtures("patient_sdk")  # see conftest: a loaded machine is slow
 

@@ -26,19 +26,18 @@ Each defect was confirmed by reading the installed SDK source
 
 Beyond the defects: `ExclusivePortHandler` opens the port exclusively and waits for bytes in
 select() instead of spinning (the SDK polls a ``timeout=0`` port in a loop that holds the
-GIL), and the CRC (same CRC-16, polynomial 0x8005, as the SDK's ``updateCRC``, which
-rebuilds its 256-entry table on every call) comes from tables built once.
+GIL), and the CRC and the stuffing are the project's codec (`armctl.dynamixel.codec`): the
+same CRC-16 as the SDK's ``updateCRC``, which rebuilds its 256-entry table on every call.
 """
 
 from __future__ import annotations
 
-import functools
 import os
 import select
 
-import numpy as np
 import serial
 from dynamixel_sdk import GroupSyncRead, PortHandler, Protocol2PacketHandler
+from dynamixel_sdk.protocol2_packet_handler import TXPACKET_MAX_LEN
 from dynamixel_sdk.robotis_def import (
     BROADCAST_ID,
     COMM_PORT_BUSY,
@@ -48,109 +47,46 @@ from dynamixel_sdk.robotis_def import (
     COMM_TX_FAIL,
 )
 
-HEADER = (0xFF, 0xFF, 0xFD, 0x00)
-_LENGTH_L, _LENGTH_H, _INSTRUCTION = 5, 6, 7
-_TX_MAX_LEN = 1024  # the SDK's TXPACKET_MAX_LEN
+from armctl.dynamixel.codec import (
+    CRC_SIZE,
+    ERROR_INDEX,
+    FAST_READ_OVERHEAD,
+    HEADER,
+    ID_INDEX,
+    INSTRUCTION_INDEX,
+    LENGTH_INDEX,
+    crc16,
+    destuff,
+    length_field,
+    stuff,
+)
+
 POLL_WAIT = 0.0005  # [s] longest wait for a byte in one readPort call
 
 
-def _crc_table() -> tuple[int, ...]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return tuple(table)
-
-
-CRC_TABLE = _crc_table()
-_VECTOR_MIN = 48  # bytes from which the table of byte contributions beats the loop (measured)
-
-
-@functools.cache
-def _contributions() -> np.ndarray:
-    """(1024, 256) uint16: CRC (init 0) of byte b followed by k zero bytes, at [k, b].
-
-    The CRC is linear over GF(2), so the CRC of a message is the XOR of its bytes'
-    contributions: one fancy-index and one reduce instead of a Python loop. 512 kB, built
-    on first use (a few ms).
-    """
-    table = np.array(CRC_TABLE, dtype=np.uint16)
-    rows = np.empty((_TX_MAX_LEN, 256), dtype=np.uint16)
-    rows[0] = table
-    for k in range(1, _TX_MAX_LEN):
-        crc = rows[k - 1]
-        rows[k] = (crc << 8) ^ table[crc >> 8]
-    rows.setflags(write=False)
-    return rows
-
-
-def crc16(data, length: int | None = None, crc: int = 0) -> int:
-    """CRC-16 of the first `length` bytes of `data` (all when None), as Protocol 2.0 defines it.
-
-    Polynomial 0x8005, not reflected, starting from `crc` (the SDK's ``updateCRC``).
-    """
-    block = data if length is None else data[:length]
-    size = len(block)
-    if crc == 0 and _VECTOR_MIN <= size <= _TX_MAX_LEN:
-        values = np.frombuffer(bytes(block), dtype=np.uint8)
-        return int(np.bitwise_xor.reduce(_contributions()[np.arange(size - 1, -1, -1), values]))
-    table = CRC_TABLE
-    for byte in block:
-        crc = ((crc << 8) ^ table[((crc >> 8) ^ byte) & 0xFF]) & 0xFFFF
-    return crc
-
-
-def stuff(body) -> list[int]:
-    """Byte stuffing of a packet body (instruction .. last parameter): FF FF FD -> FF FF FD FD."""
-    if bytes(body).find(b"\xff\xff\xfd") < 0:  # the usual case, at C speed
-        return list(body)
-    out: list[int] = []
-    for byte in body:
-        out.append(byte)
-        if byte == 0xFD and len(out) >= 3 and out[-2] == 0xFF and out[-3] == 0xFF:
-            out.append(0xFD)
-    return out
-
-
-def unstuff(body) -> list[int]:
-    """Inverse of `stuff`: drop the FD that follows each FF FF FD of the stuffed body."""
-    if bytes(body).find(b"\xff\xff\xfd") < 0:
-        return list(body)
-    out: list[int] = []
-    skip_next_fd = False
-    for byte in body:
-        if skip_next_fd:
-            skip_next_fd = False
-            if byte == 0xFD:
-                continue
-        out.append(byte)
-        if byte == 0xFD and len(out) >= 3 and out[-2] == 0xFF and out[-3] == 0xFF:
-            skip_next_fd = True
-    return out
+def _with_body(packet: list[int], body: list[int], crc: list[int]) -> list[int]:
+    """`packet`'s header and ID, then LEN for `body`, `body` and `crc` (the SDK's list form)."""
+    length = len(body) + CRC_SIZE
+    return [*packet[:LENGTH_INDEX], length & 0xFF, length >> 8, *body, *crc]
 
 
 class PacketHandler(Protocol2PacketHandler):
     """`Protocol2PacketHandler` with defects 1-4 fixed; otherwise the SDK's code paths."""
 
     def updateCRC(self, crc_accum, data_blk_ptr, data_blk_size):  # noqa: N802 (SDK name)
-        return crc16(data_blk_ptr, data_blk_size, crc_accum)
+        return crc16(data_blk_ptr[:data_blk_size], crc_accum)
 
     def addStuffing(self, packet):  # noqa: N802
-        length = packet[_LENGTH_L] | packet[_LENGTH_H] << 8
-        body = stuff(packet[_INSTRUCTION:_INSTRUCTION + length - 2])
-        out = list(packet[:_INSTRUCTION]) + body + [0, 0]
-        out[_LENGTH_L], out[_LENGTH_H] = (len(body) + 2) & 0xFF, (len(body) + 2) >> 8
-        return out
+        end = INSTRUCTION_INDEX + length_field(packet) - CRC_SIZE
+        body = packet[INSTRUCTION_INDEX:end]
+        stuffed = stuff(body)
+        return packet if len(stuffed) == len(body) else _with_body(packet, stuffed, [0] * CRC_SIZE)
 
     def removeStuffing(self, packet):  # noqa: N802
-        length = packet[_LENGTH_L] | packet[_LENGTH_H] << 8
-        end = _INSTRUCTION + length - 2
-        body = unstuff(packet[_INSTRUCTION:end])
-        out = list(packet[:_INSTRUCTION]) + body + list(packet[end:end + 2])
-        out[_LENGTH_L], out[_LENGTH_H] = (len(body) + 2) & 0xFF, (len(body) + 2) >> 8
-        return out
+        end = INSTRUCTION_INDEX + length_field(packet) - CRC_SIZE
+        body = packet[INSTRUCTION_INDEX:end]
+        plain = destuff(body)
+        return packet if len(plain) == len(body) else _with_body(packet, plain, packet[end:end + CRC_SIZE])
 
     def txPacket(self, port, txpacket):  # noqa: N802
         """Stuff, frame, CRC and send `txpacket` (edited in place: callers read it afterwards)."""
@@ -159,12 +95,12 @@ class PacketHandler(Protocol2PacketHandler):
         port.is_using = True
         try:
             txpacket[:] = self.addStuffing(txpacket)  # defect 1: keep the stuffed packet
-            total = (txpacket[_LENGTH_L] | txpacket[_LENGTH_H] << 8) + 7
-            if total > _TX_MAX_LEN:
+            total = INSTRUCTION_INDEX + length_field(txpacket)
+            if total > TXPACKET_MAX_LEN:
                 port.is_using = False
                 return COMM_TX_ERROR
-            txpacket[0:4] = HEADER
-            crc = crc16(txpacket, total - 2)
+            txpacket[:len(HEADER)] = HEADER
+            crc = crc16(txpacket[:total - CRC_SIZE])
             txpacket[total - 2], txpacket[total - 1] = crc & 0xFF, crc >> 8
             port.clearPort()
             if port.writePort(txpacket[:total]) != total:
@@ -185,11 +121,11 @@ class PacketHandler(Protocol2PacketHandler):
     def fastSyncReadRx(self, port, dxl_id, length):  # noqa: N802
         """The blocks (ERR ID DATA CRC per servo, `length` bytes) of a Fast Sync Read reply."""
         rxpacket, result = self.rxPacket(port, True)
-        if result != COMM_SUCCESS or rxpacket[4] != dxl_id:
+        if result != COMM_SUCCESS or rxpacket[ID_INDEX] != dxl_id:
             return [], result, 0
-        if (rxpacket[_LENGTH_L] | rxpacket[_LENGTH_H] << 8) != length + 1:
+        if length_field(rxpacket) != 1 + length:  # INST and the blocks, unstuffed
             rxpacket = self.removeStuffing(rxpacket)  # defect 2: a stuffed reply
-        return rxpacket[8:8 + length], result, rxpacket[8]
+        return rxpacket[ERROR_INDEX:ERROR_INDEX + length], result, rxpacket[ERROR_INDEX]
 
     def broadcastPing(self, port):  # noqa: N802
         try:
@@ -236,7 +172,7 @@ class SyncReader(GroupSyncRead):
     def fastSyncReadRxPacket(self):  # noqa: N802
         self.last_result = False
         self.failed_id = None
-        block = self.data_length + 4  # error, id, data, crc
+        block = self.data_length + FAST_READ_OVERHEAD  # ERR, ID, DATA, CRC (codec.fast_read_chunks)
         count = len(self.data_dict)
         raw, result, _ = self.ph.fastSyncReadRx(self.port, BROADCAST_ID, block * count)
         if result != COMM_SUCCESS:
