@@ -37,7 +37,8 @@ import numpy as np
 from dynamixel_sdk import GroupSyncRead, GroupSyncWrite, PortHandler, Protocol2PacketHandler
 
 from armctl.config import find_arm, load_arm
-from armctl.hardware.dynamixel.backend import PRESENT_LENGTH, PRESENT_START, DynamixelBackend
+from armctl.dynamixel.table import model_named
+from armctl.hardware.dynamixel.backend import DynamixelBackend
 
 PRESETS = ("armctl-4", "armctl-6")
 BAUDS = (57_600, 1_000_000, 4_000_000)
@@ -47,6 +48,9 @@ REPLAY_CYCLES = 100  # replayed cycles per block (short: a quiet moment is enoug
 REPEATS = 40  # replayed blocks per cycle function (best of)
 WARMUP = 100
 TARGET_OVERHEAD_US = 150.0  # for 6 servos
+_MODEL = model_named("XM430-W350")  # the presets' servos
+PRESENT = _MODEL.block("Present_Current", "Present_Position")  # the block DynamixelBackend reads
+GOAL, POSITION = _MODEL.register("Goal_Position"), _MODEL.register("Present_Position")
 RESULTS = Path(__file__).resolve().parent / "results" / "bus_cycle.json"
 REPO = Path(__file__).resolve().parents[1]
 
@@ -226,8 +230,8 @@ def sdk_rig(arm, port_name: str, fast: bool, stack: ExitStack):
     port.openPort()
     stack.callback(port.closePort)
     ids = [j.servo.id for j in arm.joints]
-    writer = GroupSyncWrite(port, ph, 116, 4)
-    reader = GroupSyncRead(port, ph, PRESENT_START, PRESENT_LENGTH)
+    writer = GroupSyncWrite(port, ph, GOAL.address, GOAL.size)
+    reader = GroupSyncRead(port, ph, PRESENT.address, PRESENT.size)
     for servo_id in ids:
         writer.addParam(servo_id, [0, 8, 0, 0])
         reader.addParam(servo_id)
@@ -240,7 +244,7 @@ def sdk_rig(arm, port_name: str, fast: bool, stack: ExitStack):
             writer.changeParam(servo_id, list(tick.to_bytes(4, "little", signed=True)))
         writer.txPacket()
         results.append(read())
-        return [reader.getData(i, 132, 4) for i in ids]
+        return [reader.getData(i, POSITION.address, POSITION.size) for i in ids]
 
     cycle.results = results
 
@@ -297,8 +301,8 @@ def main() -> int:
         for fast in (True, False):
             measured = measure(preset, arm, fast)
             ours, peer = measured["armctl"], measured["sdk_peer"]
-            minimum = minimum_bytes(n, PRESENT_LENGTH, fast)
-            textbook = minimum_bytes(n, 4, fast)
+            minimum = minimum_bytes(n, PRESENT.size, fast)
+            textbook = minimum_bytes(n, POSITION.size, fast)
             rows.append({
                 "preset": preset, "servos": n, "read": "fast sync read" if fast else "sync read",
                 "armctl": ours, "sdk_peer": peer,

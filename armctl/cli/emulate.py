@@ -15,6 +15,7 @@ import sys
 import threading
 from pathlib import Path
 
+from armctl.dynamixel.table import HARDWARE_ERROR_BITS
 from armctl.errors import ArmctlError, ConfigError
 
 NAME = "emulate"
@@ -78,9 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="extra delay before every status packet [ms]")
     parser.add_argument("--remove-servo", type=_removal, action="append", default=[], metavar="ID@T",
                         help="servo ID stops answering T seconds after start (repeatable)")
+    bits = ", ".join(f"{bit} {name}" for bit, name in HARDWARE_ERROR_BITS.items())
     parser.add_argument("--error", type=_error, action="append", default=[], metavar="ID:BIT@T",
-                        help="raise Hardware Error Status bit BIT on servo ID at T seconds (repeatable; "
-                             "0 input voltage, 2 overheating, 3 motor encoder, 4 electrical shock, 5 overload)")
+                        help=f"raise Hardware Error Status bit BIT on servo ID at T seconds (repeatable; {bits})")
     parser.add_argument("--overload-time", type=_non_negative, default=1.0, metavar="S",
                         help="seconds above stall torque before the overload error (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the fault random generator")

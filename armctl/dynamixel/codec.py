@@ -63,7 +63,7 @@ class Instruction(enum.IntEnum):
 
 
 class ErrorCode(enum.IntEnum):
-    """ERR bits 0..6 of a status packet."""
+    """ERR bits 0..6 of a status packet (`error_number`)."""
 
     NONE = 0
     RESULT_FAIL = 1
@@ -73,6 +73,16 @@ class ErrorCode(enum.IntEnum):
     DATA_LENGTH = 5
     DATA_LIMIT = 6
     ACCESS = 7
+
+
+def is_alert(error: int) -> bool:
+    """True when a status packet's ERR byte has the alert bit (a Hardware Error Status is set)."""
+    return bool(error & ALERT)
+
+
+def error_number(error: int) -> int:
+    """The `ErrorCode` value (0 = none) of a status packet's ERR byte, without the alert bit."""
+    return error & ~ALERT
 
 
 def _crc_table() -> tuple[int, ...]:

@@ -9,19 +9,59 @@ Register values are raw control-table units. `low`/`high` are the e-manual's fix
 "Range" column (writing outside it is a Data Range error); ranges that depend on other
 registers (Goal Position within the position limits, Goal Velocity within the velocity
 limit, ...) are listed in `DYNAMIC_LIMITS` (writing outside them is a Data Limit error).
-Indirect Address/Data and the XM540 external ports are not modelled.
+Indirect Address/Data and the XM540 external ports are not modelled. Registers read or
+written together are a `Block` (`ServoModel.block`), whose layout comes from the table.
+What some register values mean is here too: `OperatingMode`, `StatusReturnLevel`,
+`HardwareErrorBit`; the size of their LSBs is in `armctl.dynamixel.units`.
 """
 
 from __future__ import annotations
 
-import math
+import enum
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+import numpy as np
+
+from armctl.dynamixel.units import LOAD_UNIT, RPM, TICKS_PER_TURN, VELOCITY_UNIT
+
 EEPROM_END = 64  # addresses below this are EEPROM: locked while Torque Enable is 1
-RPM = 2.0 * math.pi / 60.0  # [rad/s] per rev/min
-VELOCITY_LSB = 0.229 * RPM  # [rad/s] per LSB of Goal/Present Velocity (0.229 rev/min)
+
+
+class OperatingMode(enum.IntEnum):
+    """Values of Operating_Mode (11). XL430/XC430 have no current modes (0, 5)."""
+
+    CURRENT = 0
+    VELOCITY = 1
+    POSITION = 3  # Goal_Position within Min/Max_Position_Limit, one turn (the default)
+    EXTENDED_POSITION = 4  # multi-turn
+    CURRENT_BASED_POSITION = 5
+    PWM = 16
+
+
+class StatusReturnLevel(enum.IntEnum):
+    """Values of Status_Return_Level (68): which instructions a servo answers."""
+
+    PING = 0  # Ping only
+    READ = 1  # Ping and Read
+    ALL = 2  # every instruction (the default)
+
+
+class HardwareErrorBit(enum.IntEnum):
+    """Bits of Hardware_Error_Status (70); Shutdown (63) has the same bits."""
+
+    INPUT_VOLTAGE = 0
+    OVERHEATING = 2
+    MOTOR_ENCODER = 3
+    ELECTRICAL_SHOCK = 4
+    OVERLOAD = 5
+
+    @property
+    def label(self) -> str:
+        """The bit's name for people: "input voltage"."""
+        return self.name.lower().replace("_", " ")
 
 
 @dataclass(frozen=True)
@@ -73,6 +113,53 @@ class Register:
 
 
 @dataclass(frozen=True)
+class Block:
+    """Registers at consecutive addresses, read or written in one piece (one sync read's data)."""
+
+    registers: tuple[Register, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "registers", tuple(self.registers))
+        if not self.registers:
+            raise ValueError("a block needs at least one register")
+        for before, after in zip(self.registers, self.registers[1:]):
+            if after.address != before.address + before.size:
+                raise ValueError(f"block: {after.name} (address {after.address}) does not follow "
+                                 f"{before.name} (address {before.address}, size {before.size})")
+
+    @property
+    def address(self) -> int:
+        return self.registers[0].address
+
+    @property
+    def size(self) -> int:
+        """[bytes]"""
+        return sum(r.size for r in self.registers)
+
+    @functools.cached_property
+    def dtype(self) -> np.dtype:
+        """One block as a numpy record: little-endian fields named after the registers."""
+        return np.dtype([(r.name, f"<{'i' if r.signed else 'u'}{r.size}") for r in self.registers])
+
+    def decode(self, data) -> dict[str, int]:
+        """One block's bytes -> each register's value, by name."""
+        values, at = {}, 0
+        for reg in self.registers:
+            values[reg.name] = reg.decode(bytes(data[at: at + reg.size]))
+            at += reg.size
+        return values
+
+    def unpack(self, data: bytes) -> list[np.ndarray]:
+        """Blocks laid end to end (one per servo) -> each register's values, in block order."""
+        rows = np.frombuffer(data, dtype=self.dtype)
+        return [rows[name] for name in self._names]
+
+    @functools.cached_property
+    def _names(self) -> tuple[str, ...]:
+        return tuple(r.name for r in self.registers)
+
+
+@dataclass(frozen=True)
 class ServoModel:
     """One Dynamixel model: its control table and the physical data the e-manual states."""
 
@@ -81,8 +168,8 @@ class ServoModel:
     registers: Mapping[str, Register]
     resolution: int  # ticks per turn, 4096
     velocity_unit: float  # [rad/s] per LSB of Present/Goal Velocity (0.229 rpm)
-    current_unit: float | None  # [A] per LSB of Present_Current; None where 126 is Present_Load
-    load_unit: float | None  # [fraction of max torque] per LSB where 126 is Present_Load (0.1 %)
+    current_unit: float | None  # [A] per LSB of Present_Current; None where the model has Present_Load
+    load_unit: float | None  # [fraction of max torque] per LSB of Present_Load (0.1 %), if it has one
     stall_torque: float  # [N m] at the nominal voltage the e-manual states
     max_velocity: float  # [rad/s] no-load speed at that voltage
     mass: float  # [kg]
@@ -100,7 +187,8 @@ class ServoModel:
             raise ValueError(f"model {self.name}: exactly one of current_unit and load_unit must be set")
         present = "Present_Current" if self.current_unit is not None else "Present_Load"
         if present not in regs:
-            raise ValueError(f"model {self.name}: register 126 must be {present}")
+            raise ValueError(f"model {self.name}: a model with {'a current' if self.current_unit else 'a load'} "
+                             f"unit must have {present}")
 
     def register(self, name: str) -> Register:
         """The register called `name`; KeyError naming the valid choices otherwise."""
@@ -111,8 +199,14 @@ class ServoModel:
 
     @property
     def effort_register(self) -> Register:
-        """Register 126: Present_Current, or Present_Load on XL430/XC430."""
-        return self.by_address[126]
+        """Present_Current, or Present_Load on XL430/XC430 (the same address)."""
+        return self.registers["Present_Current" if self.current_unit is not None else "Present_Load"]
+
+    def block(self, first: str, last: str | None = None) -> Block:
+        """The registers from `first` to `last` (default: `first` alone), with no gap between them."""
+        start, end = self.register(first).address, self.register(last or first).address
+        return Block(tuple(sorted((r for r in self.registers.values() if start <= r.address <= end),
+                                  key=lambda r: r.address)))
 
 
 # name, address, size, access, default, low, high, signed  -- the X-series layout shared
@@ -181,13 +275,7 @@ DYNAMIC_LIMITS: Mapping[str, tuple[str, str]] = MappingProxyType({
     "Goal_PWM": ("-PWM_Limit", "PWM_Limit"),
 })
 
-HARDWARE_ERROR_BITS: Mapping[int, str] = MappingProxyType({
-    0: "input voltage",
-    2: "overheating",
-    3: "motor encoder",
-    4: "electrical shock",
-    5: "overload",
-})
+HARDWARE_ERROR_BITS: Mapping[int, str] = MappingProxyType({bit.value: bit.label for bit in HardwareErrorBit})
 
 # Fast Sync Read (0x8A) and Fast Bulk Read (0x9A): "X430/540 Series (Fw v45 or above),
 # X330 (Fw v46 or above)" (e-manual, https://emanual.robotis.com/docs/en/dxl/protocol2/,
@@ -268,10 +356,10 @@ def _build_models() -> dict[int, ServoModel]:
             number=number,
             name=name,
             registers=_registers(number, firmware, overrides, current is not None),
-            resolution=4096,
-            velocity_unit=VELOCITY_LSB,
+            resolution=TICKS_PER_TURN,
+            velocity_unit=VELOCITY_UNIT,
             current_unit=current,
-            load_unit=None if current is not None else 0.001,
+            load_unit=None if current is not None else LOAD_UNIT,
             stall_torque=stall,
             max_velocity=rpm * RPM,
             mass=mass,
@@ -285,6 +373,22 @@ def _build_models() -> dict[int, ServoModel]:
 
 MODELS_BY_NUMBER: Mapping[int, ServoModel] = MappingProxyType(_build_models())
 MODELS_BY_NAME: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in MODELS_BY_NUMBER.values()})
+
+
+def _layout(register: Register) -> tuple[int, int, bool]:
+    return register.address, register.size, register.signed
+
+
+def _common_registers() -> dict[str, Register]:
+    first, *others = MODELS_BY_NUMBER.values()
+    return {name: reg for name, reg in first.registers.items()
+            if all(name in m.registers and _layout(m.registers[name]) == _layout(reg) for m in others)}
+
+
+# The registers every model above has at the same address, size and sign: what a bus can read
+# and write before it knows a servo's model (Firmware_Version, Torque_Enable,
+# Hardware_Error_Status, ...). Their defaults and ranges may differ: a model's own table has those.
+COMMON_REGISTERS: Mapping[str, Register] = MappingProxyType(_common_registers())
 
 
 def model_named(name: str) -> ServoModel:

@@ -1,4 +1,4 @@
-"""Joint angles [rad] <-> servo position ticks, with the joint's offset and direction.
+"""Servo units: joint angles [rad] <-> position ticks, and the size of one LSB of the other registers.
 
 Convention (DESIGN.md): joint angle 0 sits at the servo's centre tick (resolution / 2,
 2048 of 4096) plus the joint's `offset`; `direction` -1 mirrors the joint's sense. The
@@ -8,7 +8,9 @@ offset is measured in the servo's own sense:
     ticks = resolution / 2 + servo angle * resolution / (2 pi)
 
 Velocities follow the same sense without the offset (`direction * joint velocity`).
-Shared by the Dynamixel driver and the virtual servo bus so both convert identically.
+The LSB sizes are the X-series control tables' "Unit" column (ROBOTIS e-manual), in SI.
+Shared by the model table, the Dynamixel driver and the virtual servo bus so all convert
+identically.
 """
 
 from __future__ import annotations
@@ -17,7 +19,14 @@ import math
 
 import numpy as np
 
-TICKS_PER_TURN = 4096
+TICKS_PER_TURN = 4096  # Present/Goal_Position resolution of every X-series model
+RPM = 2.0 * math.pi / 60.0  # [rad/s] per rev/min
+VELOCITY_UNIT = 0.229 * RPM  # [rad/s] per LSB of Goal/Present_Velocity, Profile_Velocity (0.229 rev/min)
+PROFILE_ACCELERATION_UNIT = 214.577 * RPM / 60.0  # [rad/s^2] per LSB of Profile_Acceleration (214.577 rev/min^2)
+LOAD_UNIT = 0.001  # [fraction of the maximum torque] per LSB of Present_Load (0.1 %)
+VOLTAGE_UNIT = 0.1  # [V] per LSB of Present_Input_Voltage and the voltage limits
+RETURN_DELAY_UNIT = 2e-6  # [s] per LSB of Return_Delay_Time (2 us)
+REALTIME_TICK_UNIT = 1e-3  # [s] per LSB of Realtime_Tick (1 ms)
 
 
 def _check_direction(direction) -> np.ndarray:

@@ -31,7 +31,7 @@ import numpy as np
 from armctl.config.arm import ArmSpec
 from armctl.errors import HardwareError
 from armctl.hardware.backend import Backend
-from armctl.dynamixel.table import HARDWARE_ERROR_BITS, model_named
+from armctl.dynamixel.table import HARDWARE_ERROR_BITS, HardwareErrorBit, model_named
 from armctl.dynamixel.codec import PacketReader
 from armctl.emulator.instructions import InstructionHandler
 from armctl.emulator.servo import VirtualServo
@@ -41,7 +41,6 @@ log = logging.getLogger(__name__)
 POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
 FRESH = 0.001  # [s] present registers older than this are refreshed before a packet is handled
 STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
-OVERLOAD_BIT = 5
 # |effort| at or above this fraction of the stall torque counts as overload: a simulated
 # actuator clamps its force at the stall torque, so "above stall" means "saturated".
 OVERLOAD_LEVEL = 0.999
@@ -322,8 +321,9 @@ class VirtualBus:
             self._over_since.pop(servo.id, None)
             return
         since = self._over_since.setdefault(servo.id, t)
-        if t - since >= self.overload_time and not servo.table[70] >> OVERLOAD_BIT & 1:
-            servo.raise_hardware_error(OVERLOAD_BIT)
+        overloaded = servo.get("Hardware_Error_Status") >> HardwareErrorBit.OVERLOAD & 1
+        if t - since >= self.overload_time and not overloaded:
+            servo.raise_hardware_error(HardwareErrorBit.OVERLOAD)
 
     def _torque_changed(self, servo: VirtualServo, on: bool) -> None:
         joint = self.arm.joints[self.servos.index(servo)].name

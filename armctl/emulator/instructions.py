@@ -17,13 +17,11 @@ from typing import TYPE_CHECKING
 from armctl.dynamixel.codec import (
     BROADCAST_ID, ErrorCode, FastReadPart, Instruction, Packet, fast_read_chunks, fast_read_length, status_packet,
 )
+from armctl.dynamixel.table import StatusReturnLevel
 
 if TYPE_CHECKING:
     from armctl.emulator.bus import VirtualBus
     from armctl.emulator.servo import VirtualServo
-
-READ_LEVEL = 1  # Status Return Level from which Read is answered
-ALL_LEVEL = 2  # Status Return Level at which every instruction is answered
 
 
 def _word(data: bytes, at: int) -> int:
@@ -71,7 +69,7 @@ class InstructionHandler:
         action = self._single.get(packet.instruction)
         for servo in targets:
             if action is None:
-                error, level = ErrorCode.INSTRUCTION, ALL_LEVEL
+                error, level = ErrorCode.INSTRUCTION, StatusReturnLevel.ALL
                 params = b""
             else:
                 error, params, level = action(servo, packet.params, packet.id == BROADCAST_ID)
@@ -85,44 +83,43 @@ class InstructionHandler:
 
     # --- single-servo instructions: return (error, params, reply level or None) -------
     def _ping(self, servo, params, broadcast):
-        model = servo.model.number
-        return ErrorCode.NONE, bytes([model & 0xFF, model >> 8, servo.get("Firmware_Version")]), 0
+        return ErrorCode.NONE, servo.raw("Model_Number") + servo.raw("Firmware_Version"), StatusReturnLevel.PING
 
     def _read(self, servo, params, broadcast):
         if broadcast:
             return ErrorCode.NONE, b"", None
         if len(params) != 4:
-            return ErrorCode.DATA_LENGTH, b"", READ_LEVEL
+            return ErrorCode.DATA_LENGTH, b"", StatusReturnLevel.READ
         error, data = servo.read(_word(params, 0), _word(params, 2))
-        return error, data, READ_LEVEL
+        return error, data, StatusReturnLevel.READ
 
     def _write(self, servo, params, broadcast):
         error = servo.write(_word(params, 0), params[2:]) if len(params) > 2 else ErrorCode.DATA_LENGTH
         self._after_write(servo)
-        return error, b"", None if broadcast else ALL_LEVEL
+        return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _reg_write(self, servo, params, broadcast):
         error = servo.reg_write(_word(params, 0), params[2:]) if len(params) > 2 else ErrorCode.DATA_LENGTH
-        return error, b"", None if broadcast else ALL_LEVEL
+        return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _action(self, servo, params, broadcast):
         error = servo.action()
         self._after_write(servo)
-        return error, b"", None if broadcast else ALL_LEVEL
+        return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _factory_reset(self, servo, params, broadcast):
         error = servo.factory_reset(params[0] if params else 0xFF)
-        return error, b"", None if broadcast else ALL_LEVEL
+        return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _reboot(self, servo, params, broadcast):
-        return ErrorCode.NONE, b"", None if broadcast else ALL_LEVEL
+        return ErrorCode.NONE, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _clear(self, servo, params, broadcast):
         # Clear multi-turn (P1 = 0x01, then "DXL" 0x22): positions here stay within a turn.
         if params != b"\x01\x44\x58\x4c\x22":
-            return ErrorCode.DATA_RANGE, b"", None if broadcast else ALL_LEVEL
+            return ErrorCode.DATA_RANGE, b"", None if broadcast else StatusReturnLevel.ALL
         error = ErrorCode.RESULT_FAIL if servo.torque_on else ErrorCode.NONE
-        return error, b"", None if broadcast else ALL_LEVEL
+        return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _after_write(self, servo: VirtualServo) -> None:
         self.bus.goals_changed()
@@ -143,7 +140,7 @@ class InstructionHandler:
 
     def _each_reads(self, requests) -> None:
         for servo, address, length in requests:
-            if servo is not None and servo.status_return_level >= READ_LEVEL:
+            if servo is not None and servo.status_return_level >= StatusReturnLevel.READ:
                 error, data = servo.read(address, length)
                 self._reply(servo, error, data)
 

@@ -15,13 +15,18 @@ from __future__ import annotations
 import logging
 import math
 
-from armctl.dynamixel.table import DYNAMIC_LIMITS, EEPROM_END, Register, ServoModel
 from armctl.dynamixel.codec import ALERT, ErrorCode
-from armctl.dynamixel.units import radians_to_ticks, ticks_to_radians
+from armctl.dynamixel.table import DYNAMIC_LIMITS, EEPROM_END, OperatingMode, Register, ServoModel
+from armctl.dynamixel.units import (
+    REALTIME_TICK_UNIT,
+    RETURN_DELAY_UNIT,
+    VOLTAGE_UNIT,
+    radians_to_ticks,
+    ticks_to_radians,
+)
 
 log = logging.getLogger(__name__)
 
-POSITION_CONTROL = 3  # Operating_Mode value whose Goal Position is bounded by the position limits
 ROOM_TEMPERATURE = 25  # [deg C] reported by Present_Temperature
 
 
@@ -47,6 +52,11 @@ class VirtualServo:
         self.torque_changed = None  # callback(servo, on: bool), set by the bus
 
     # --- raw access -------------------------------------------------------------------
+    def raw(self, name: str) -> bytes:
+        """The register's bytes as stored (little-endian)."""
+        reg = self.model.register(name)
+        return bytes(self.table[reg.address: reg.address + reg.size])
+
     def get(self, name: str) -> int:
         reg = self.model.register(name)
         return reg.decode(self.table[reg.address: reg.address + reg.size])
@@ -59,30 +69,30 @@ class VirtualServo:
 
     @property
     def id(self) -> int:
-        return self.table[7]
+        return self.get("ID")
 
     @property
     def return_delay(self) -> float:
-        """Return Delay Time [s] (register 9, 2 us units)."""
-        return self.table[9] * 2e-6
+        """Return Delay Time [s]."""
+        return self.get("Return_Delay_Time") * RETURN_DELAY_UNIT
 
     @property
     def status_return_level(self) -> int:
-        return self.table[68]
+        return self.get("Status_Return_Level")
 
     @property
     def torque_on(self) -> bool:
-        return bool(self.table[64])
+        return bool(self.get("Torque_Enable"))
 
     @property
     def fast_read(self) -> bool:
         """Whether this servo's firmware knows Fast Sync/Bulk Read (0x8A, 0x9A)."""
-        return self.table[6] >= self.model.fast_sync_read_firmware
+        return self.get("Firmware_Version") >= self.model.fast_sync_read_firmware
 
     @property
     def alert(self) -> int:
         """ERR bit 7 for status packets: set while Hardware Error Status is non-zero."""
-        return ALERT if self.table[70] else 0
+        return ALERT if self.get("Hardware_Error_Status") else 0
 
     # --- instructions -----------------------------------------------------------------
     def read(self, address: int, length: int) -> tuple[int, bytes]:
@@ -107,7 +117,7 @@ class VirtualServo:
                 values[reg.name] = reg.decode(data[reg.address - address:])
         for name, value in values.items():
             reg = self.model.registers[name]
-            if reg.access != "RW" or (reg.address < EEPROM_END and self.torque_on):
+            if reg.access != "RW" or (reg.area == "EEPROM" and self.torque_on):
                 return ErrorCode.ACCESS
             lo, hi = reg.range
             if not lo <= value <= hi:
@@ -116,7 +126,7 @@ class VirtualServo:
             limits = self._dynamic_limits(name)
             if limits is not None and not limits[0] <= value <= limits[1]:
                 return ErrorCode.DATA_LIMIT
-        if values.get("Torque_Enable") == 1 and self.table[70] & self.table[63]:
+        if values.get("Torque_Enable") == 1 and self.get("Hardware_Error_Status") & self.get("Shutdown"):
             return ErrorCode.RESULT_FAIL  # a shutdown error keeps torque off until reboot
         return ErrorCode.NONE
 
@@ -137,7 +147,7 @@ class VirtualServo:
         error = self.check_write(address, data)
         if not error:
             self.registered = (address, bytes(data))
-            self.table[69] = 1
+            self.set("Registered_Instruction", 1)
         return error
 
     def action(self) -> int:
@@ -145,7 +155,7 @@ class VirtualServo:
             return ErrorCode.INSTRUCTION  # Action without Reg Write
         address, data = self.registered
         self.registered = None
-        self.table[69] = 0
+        self.set("Registered_Instruction", 0)
         return self.write(address, data)
 
     def reboot(self) -> None:
@@ -169,12 +179,13 @@ class VirtualServo:
 
     # --- state from and to the motion model -------------------------------------------
     def raise_hardware_error(self, bit: int) -> None:
-        """Set a Hardware Error Status bit; torque goes off if Shutdown (63) has that bit."""
-        self.table[70] |= 1 << bit
-        if self.table[63] >> bit & 1 and self.torque_on:
-            self.table[64] = 0
+        """Set a Hardware Error Status bit; torque goes off if Shutdown has that bit."""
+        self.set("Hardware_Error_Status", self.get("Hardware_Error_Status") | 1 << bit)
+        if self.get("Shutdown") >> bit & 1 and self.torque_on:
+            self.set("Torque_Enable", 0)
             self._notify_torque()
-        log.info("servo %d: hardware error bit %d raised (status 0x%02x)", self.id, bit, self.table[70])
+        log.info("servo %d: hardware error bit %d raised (status 0x%02x)", self.id, bit,
+                 self.get("Hardware_Error_Status"))
 
     def set_present(self, position: float, velocity: float, effort: float, time: float) -> None:
         """Present registers from the joint's state: [rad], [rad/s], [N m], backend time [s]."""
@@ -193,8 +204,9 @@ class VirtualServo:
         else:
             self.set("Present_Load", round(servo_effort / model.stall_torque / model.load_unit))
         self.set("Moving", abs(raw_velocity) > self.get("Moving_Threshold"))
-        self.set("Realtime_Tick", int(time * 1000) % 32768)
-        self.set("Present_Input_Voltage", round(model.nominal_voltage * 10))
+        ticks_per_wrap = model.register("Realtime_Tick").range[1] + 1
+        self.set("Realtime_Tick", int(time * (1 / REALTIME_TICK_UNIT)) % ticks_per_wrap)
+        self.set("Present_Input_Voltage", round(model.nominal_voltage / VOLTAGE_UNIT))
         self.set("Present_Temperature", ROOM_TEMPERATURE)
         if not self.torque_on:
             self.set("Position_Trajectory", self.get("Present_Position"))
@@ -210,7 +222,7 @@ class VirtualServo:
         bounds = DYNAMIC_LIMITS.get(name)
         if bounds is None or bounds[0].lstrip("-") not in self.model.registers:
             return None
-        if name == "Goal_Position" and self.table[11] != POSITION_CONTROL:
+        if name == "Goal_Position" and self.get("Operating_Mode") != OperatingMode.POSITION:
             return None
         return tuple(-self.get(b[1:]) if b.startswith("-") else self.get(b) for b in bounds)
 

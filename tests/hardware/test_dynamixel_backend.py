@@ -32,14 +32,15 @@ from armctl.config import find_arm, load_arm
 from armctl.errors import HardwareError, InputError, JointLimitError, ServoError, ShapeError
 from armctl.hardware.dynamixel import bus as dynamixel_bus
 from armctl.hardware.backend import Backend
-from armctl.hardware.dynamixel.backend import PROFILE_ACCELERATION_UNIT, DynamixelBackend
+from armctl.hardware.dynamixel.backend import DynamixelBackend
 from armctl.hardware.dynamixel.messages import (
     describe_hardware_error,
     describe_open_error,
     describe_packet_error,
     describe_result,
 )
-from armctl.dynamixel.table import MODELS_BY_NAME, RPM
+from armctl.dynamixel.table import MODELS_BY_NAME
+from armctl.dynamixel.units import PROFILE_ACCELERATION_UNIT, RPM
 from armctl.hardware.profile import ProfileBackend
 from armctl.emulator.bus import Faults, ServoRemoval, VirtualBus
 

@@ -3,10 +3,11 @@
 Each control cycle is two transactions on the bus: `command` is ONE Sync Write of
 Goal_Position to every servo, `read` is ONE Fast Sync Read (or plain Sync Read where a
 servo's firmware lacks it, decided once at connect) of the block Present_Current/Load,
-Present_Velocity, Present_Position (addresses 126..135). Input voltage, temperature and
-Hardware_Error_Status are read every `status_period` seconds only.
+Present_Velocity, Present_Position. Input voltage, temperature and Hardware_Error_Status
+are read every `status_period` seconds only. Every X-series model lays these registers out
+alike, so one block (from the first joint's model) serves every servo.
 
-Units: positions [rad] through the joint's offset and direction (`servo_units`),
+Units: positions [rad] through the joint's offset and direction (`armctl.dynamixel.units`),
 velocities [rad/s], efforts [N m]: Present_Current [A] times the model's stall torque per
 stall current (a linear motor model through the stall point, an estimate), or Present_Load
 [fraction of stall torque] times the stall torque on XL430/XC430; NaN where the table has no
@@ -26,26 +27,29 @@ import numpy as np
 from armctl.config.arm import ArmSpec, JointSpec
 from armctl.errors import HardwareError, InputError, JointLimitError, ShapeError
 from armctl.hardware.backend import JointState
-from armctl.hardware.dynamixel.bus import HARDWARE_ERROR_STATUS, DynamixelBus, check_latency_timer
+from armctl.hardware.dynamixel.bus import DynamixelBus, check_latency_timer
 from armctl.dynamixel.table import (
+    COMMON_REGISTERS,
     MODELS_BY_NAME,
     MODELS_BY_NUMBER,
-    RPM,
+    Block,
+    OperatingMode,
+    Register,
     ServoModel,
     decode_hardware_error,
 )
-from armctl.dynamixel.units import radians_to_ticks, ticks_to_radians
+from armctl.dynamixel.units import (
+    PROFILE_ACCELERATION_UNIT,
+    RETURN_DELAY_UNIT,
+    VOLTAGE_UNIT,
+    radians_to_ticks,
+    ticks_to_radians,
+)
 
 log = logging.getLogger(__name__)
 
-POSITION_CONTROL = 3  # Operating_Mode
-PROFILE_ACCELERATION_UNIT = 214.577 * RPM / 60.0  # [rad/s^2] per LSB (214.577 rev/min^2, e-manual)
-PROFILE_MAX = 32767  # Profile_Velocity / Profile_Acceleration range (velocity-based profile)
-PRESENT_START, PRESENT_LENGTH = 126, 10  # Present_Current|Load (2), _Velocity (4), _Position (4)
-STATUS_START, STATUS_LENGTH = 144, 3  # Present_Input_Voltage (2, 0.1 V), Present_Temperature (1)
-VOLTAGE_UNIT = 0.1  # [V] per LSB of Present_Input_Voltage
-GOAL_POSITION, GOAL_LENGTH = 116, 4
-_PRESENT = np.dtype([("effort", "<i2"), ("velocity", "<i4"), ("position", "<i4")])
+RETURN_DELAY_LSB_US = RETURN_DELAY_UNIT / 1e-6  # 2 [us] per LSB of Return_Delay_Time
+MAX_RETURN_DELAY_US = COMMON_REGISTERS["Return_Delay_Time"].range[1] * RETURN_DELAY_LSB_US  # 508 [us]
 _REBOOT_TIMEOUT = 2.0  # [s] for a rebooted servo to answer again
 
 
@@ -67,8 +71,28 @@ class ServoStatus(NamedTuple):
     hardware_error: tuple[str, ...]  # names of the set Hardware_Error_Status bits
 
 
+class _Blocks(NamedTuple):
+    """What the control cycle reads and writes, laid out by the table (one model's serves all)."""
+
+    present: Block  # Present_Current or _Load, Present_Velocity, Present_Position
+    status: Block  # Present_Input_Voltage, Present_Temperature
+    errors: Block  # Hardware_Error_Status
+    goal: Block  # Goal_Position
+
+    @classmethod
+    def of(cls, model: ServoModel) -> _Blocks:
+        return cls(model.block(model.effort_register.name, "Present_Position"),
+                   model.block("Present_Input_Voltage", "Present_Temperature"),
+                   model.block("Hardware_Error_Status"), model.block("Goal_Position"))
+
+
+def _profile(register: Register, value: int) -> int:
+    """`value` within 1 (0 would mean no limit) and the top of the Profile register's range."""
+    return min(max(value, 1), register.range[1])
+
+
 def _effort_scale(model: ServoModel) -> float:
-    """[N m] per LSB of register 126 for `model` (NaN where it cannot be told)."""
+    """[N m] per LSB of `model`'s effort register, Present_Current or _Load (NaN where it cannot be told)."""
     if model.current_unit is None:
         return model.load_unit * model.stall_torque
     if model.stall_current > 0:
@@ -90,8 +114,9 @@ class DynamixelBackend:
     def __init__(self, arm: ArmSpec, port: str, *, baudrate: int | None = None, retries: int = 3,
                  hold_on_close: bool = False, return_delay_us: int = 0, status_period: float = 0.5,
                  write_position_limits: bool = False, fast_sync_read: bool | None = None):
-        if not 0 <= return_delay_us <= 508:
-            raise InputError(f"return_delay_us must be in 0..508 (2 us units), got {return_delay_us}")
+        if not 0 <= return_delay_us <= MAX_RETURN_DELAY_US:
+            raise InputError(f"return_delay_us must be in 0..{MAX_RETURN_DELAY_US:g} ({RETURN_DELAY_LSB_US:g} us "
+                             f"units), got {return_delay_us}")
         if not status_period > 0:
             raise InputError(f"status_period must be > 0 s, got {status_period}")
         self.arm = arm
@@ -103,6 +128,7 @@ class DynamixelBackend:
         self._fast_choice = fast_sync_read
         self._ids = tuple(j.servo.id for j in arm.joints)
         self._models = tuple(self._model_of(j) for j in arm.joints)
+        self._blocks = _Blocks.of(self._models[0])
         self._offsets = np.array([j.servo.offset for j in arm.joints])
         self._directions = np.array([j.servo.direction for j in arm.joints])
         self._velocity_unit = np.array([m.velocity_unit for m in self._models])
@@ -161,13 +187,13 @@ class DynamixelBackend:
                          ", ".join(f"id {s.id} v{s.firmware}" for s in self.servos))
             for servo, joint in zip(self.servos, self.arm.joints):
                 self._configure(servo, joint)
-            bus = self._bus
-            self._present = bus.sync_reader(PRESENT_START, PRESENT_LENGTH, self._ids, self.fast_sync_read)
-            self._status = bus.sync_reader(STATUS_START, STATUS_LENGTH, self._ids, self.fast_sync_read)
-            self._errors = bus.sync_reader(HARDWARE_ERROR_STATUS, 1, self._ids, self.fast_sync_read)
-            self._writer = bus.sync_writer(GOAL_POSITION, GOAL_LENGTH)
+            bus, blocks = self._bus, self._blocks
+            self._present = bus.sync_reader(blocks.present, self._ids, self.fast_sync_read)
+            self._status = bus.sync_reader(blocks.status, self._ids, self.fast_sync_read)
+            self._errors = bus.sync_reader(blocks.errors, self._ids, self.fast_sync_read)
+            self._writer = bus.sync_writer(blocks.goal)
             for servo_id in self._ids:
-                self._writer.addParam(servo_id, [0, 0, 0, 0])
+                self._writer.addParam(servo_id, [0] * blocks.goal.size)
             self._last_status = -math.inf
         except BaseException:
             self.close()
@@ -188,8 +214,8 @@ class DynamixelBackend:
         bus, reg, sid = self._bus, servo.model.register, servo.id
         bus.torque(sid, False)  # EEPROM is locked while torque is on
         bus.write(sid, reg("Drive_Mode"), 0)  # normal sense (the arm file mirrors), velocity-based profile
-        bus.write(sid, reg("Operating_Mode"), POSITION_CONTROL)
-        bus.write(sid, reg("Return_Delay_Time"), self.return_delay_us // 2)
+        bus.write(sid, reg("Operating_Mode"), OperatingMode.POSITION)
+        bus.write(sid, reg("Return_Delay_Time"), int(self.return_delay_us // RETURN_DELAY_LSB_US))
         if self.write_position_limits:
             ticks = sorted(radians_to_ticks(np.array(joint.limits), offset=joint.servo.offset,
                                             direction=joint.servo.direction))
@@ -202,9 +228,9 @@ class DynamixelBackend:
             log.warning("%s: max_velocity %.3g rad/s is above the servo's Velocity_Limit (%d = %.3g rad/s); "
                         "profile capped", bus.servo(sid), joint.max_velocity, limit, limit * servo.model.velocity_unit)
             velocity = limit
-        bus.write(sid, reg("Profile_Velocity"), min(max(velocity, 1), PROFILE_MAX))
+        bus.write(sid, reg("Profile_Velocity"), _profile(reg("Profile_Velocity"), velocity))
         acceleration = math.ceil(joint.max_acceleration / PROFILE_ACCELERATION_UNIT)
-        bus.write(sid, reg("Profile_Acceleration"), min(max(acceleration, 1), PROFILE_MAX))
+        bus.write(sid, reg("Profile_Acceleration"), _profile(reg("Profile_Acceleration"), acceleration))
         status = bus.read(sid, reg("Hardware_Error_Status"))
         if status:
             bus.raise_hardware_error(sid, status)
@@ -248,7 +274,7 @@ class DynamixelBackend:
         self._bus.sync_read(self._present, "reading present position")
         for i in chosen:
             sid = self._ids[i]
-            present = int.from_bytes(bytes(self._present.data_dict[sid][6:10]), "little", signed=True)
+            present = self._blocks.present.decode(self._present.data_dict[sid])["Present_Position"]
             self._bus.write(sid, self._models[i].register("Goal_Position"), present)
             self._bus.torque(sid, True)
 
@@ -287,9 +313,9 @@ class DynamixelBackend:
                                   joint=name, angle=float(q[i]), limit=limits)
         self._connected()
         ticks = radians_to_ticks(q, offset=self._offsets, direction=self._directions)
-        writer = self._writer
+        writer, goal = self._writer, self._blocks.goal.registers[0]
         for servo_id, tick in zip(self._ids, ticks.tolist()):
-            writer.changeParam(servo_id, list(tick.to_bytes(4, "little", signed=True)))
+            writer.changeParam(servo_id, list(goal.encode(tick)))
         self._bus.transact("sync write of Goal_Position", None, lambda: (None, writer.txPacket(), 0))
 
     def read(self) -> JointState:
@@ -298,11 +324,12 @@ class DynamixelBackend:
         self._bus.sync_read(self._present, "reading present state")
         t = self.now()
         data = self._present.data_dict
-        raw = np.frombuffer(b"".join(bytes(data[sid]) for sid in self._ids), dtype=_PRESENT)
-        position = ticks_to_radians(raw["position"], offset=self._offsets, direction=self._directions)
-        velocity = self._directions * raw["velocity"] * self._velocity_unit
-        effort = self._directions * raw["effort"] * self._effort_scale
-        self.current = raw["effort"] * self._current_unit
+        raw_effort, raw_velocity, raw_position = self._blocks.present.unpack(
+            b"".join(bytes(data[sid]) for sid in self._ids))
+        position = ticks_to_radians(raw_position, offset=self._offsets, direction=self._directions)
+        velocity = self._directions * raw_velocity * self._velocity_unit
+        effort = self._directions * raw_effort * self._effort_scale
+        self.current = raw_effort * self._current_unit
         if t - self._last_status >= self.status_period:
             self.poll_status()
         return JointState(t, position, velocity, effort)
@@ -313,11 +340,13 @@ class DynamixelBackend:
         bus.sync_read(self._status, "reading input voltage and temperature")
         bus.sync_read(self._errors, "reading Hardware_Error_Status")
         self._last_status = t
-        errors = {servo.id: bytes(self._errors.data_dict[servo.id])[0] for servo in self.servos}
+        errors = {servo.id: self._blocks.errors.decode(self._errors.data_dict[servo.id])["Hardware_Error_Status"]
+                  for servo in self.servos}
         for servo in self.servos:
-            block = bytes(self._status.data_dict[servo.id])
-            self.status[servo.joint] = ServoStatus(t, int.from_bytes(block[:2], "little") * VOLTAGE_UNIT,
-                                                   float(block[2]), decode_hardware_error(errors[servo.id]))
+            block = self._blocks.status.decode(self._status.data_dict[servo.id])
+            self.status[servo.joint] = ServoStatus(t, block["Present_Input_Voltage"] * VOLTAGE_UNIT,
+                                                   float(block["Present_Temperature"]),
+                                                   decode_hardware_error(errors[servo.id]))
         for servo_id, error in errors.items():
             if error:
                 bus.raise_hardware_error(servo_id, error)

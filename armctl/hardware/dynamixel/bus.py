@@ -2,7 +2,7 @@
 
 `DynamixelBus` opens the port exclusively, retries transient communication failures
 (counted in `BusStats`), and turns persistent ones into `HardwareError` naming the servo and
-the SDK's result text with the likely fix. It knows registers (`dynamixel_table.Register`)
+the SDK's result text with the likely fix. It knows registers (`armctl.dynamixel.table`)
 but not joints: `DynamixelBackend` maps joints onto it and `armctl scan` pings through it.
 """
 
@@ -21,24 +21,22 @@ import serial
 from dynamixel_sdk import GroupSyncWrite
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_SUCCESS
 
+from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
+from armctl.dynamixel.table import COMMON_REGISTERS, Block, Register
 from armctl.errors import HardwareError, InputError, ServoError
 from armctl.hardware.dynamixel.messages import (
-    ACCESS_ERROR,
     describe_hardware_error,
     describe_open_error,
     describe_packet_error,
     describe_result,
-    error_number,
-    is_alert,
 )
-from armctl.dynamixel.table import Register
 from armctl.hardware.dynamixel.sdk_fixes import ExclusivePortHandler, PacketHandler, SyncReader
 
 log = logging.getLogger(__name__)
 
-FIRMWARE_VERSION = 6  # address of Firmware_Version (1 byte), the same on every X-series model
-TORQUE_ENABLE = 64  # address of Torque_Enable (1 byte)
-HARDWARE_ERROR_STATUS = 70  # address of Hardware_Error_Status (1 byte)
+FIRMWARE_VERSION = COMMON_REGISTERS["Firmware_Version"]  # read before the model is trusted
+TORQUE_ENABLE = COMMON_REGISTERS["Torque_Enable"]
+HARDWARE_ERROR_STATUS = COMMON_REGISTERS["Hardware_Error_Status"]
 LATENCY_SYSFS = Path("/sys/bus/usb-serial/devices")
 QUIET = 0.003  # [s] of silence that ends `drain`
 DRAIN_MAX = 0.05  # [s] longest `drain`
@@ -199,7 +197,7 @@ class DynamixelBus:
 
         what = f"writing {register.name} = {value}"
         _, error = self.transact(what, servo_id, call)
-        if error_number(error) == ACCESS_ERROR and register.area == "EEPROM":
+        if error_number(error) == ErrorCode.ACCESS and register.area == "EEPROM":
             log.warning("%s: %s refused while torque is on; turning torque off and writing again",
                         self.servo(servo_id), register.name)
             self.torque(servo_id, False)
@@ -208,7 +206,7 @@ class DynamixelBus:
 
     def torque(self, servo_id: int, on: bool) -> None:
         def call():
-            result, error = self.handler.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE, int(on))
+            result, error = self.handler.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE.address, int(on))
             return None, result, error
 
         _, error = self.transact(f"torque {'on' if on else 'off'}", servo_id, call)
@@ -220,7 +218,7 @@ class DynamixelBus:
 
     def firmware(self, servo_id: int) -> int:
         def call():
-            return self.handler.read1ByteTxRx(self.port, servo_id, FIRMWARE_VERSION)
+            return self.handler.read1ByteTxRx(self.port, servo_id, FIRMWARE_VERSION.address)
 
         value, _ = self.transact("reading Firmware_Version", servo_id, call)
         return value
@@ -258,17 +256,19 @@ class DynamixelBus:
         """Read Hardware_Error_Status (unless given) and raise ServoError with the named bits."""
         if status is None:
             def call():
-                return self.handler.read1ByteTxRx(self.port, servo_id, HARDWARE_ERROR_STATUS)
+                return self.handler.read1ByteTxRx(self.port, servo_id, HARDWARE_ERROR_STATUS.address)
 
             status, _ = self.transact("reading Hardware_Error_Status", servo_id, call)
         bits, message = describe_hardware_error(status)
         raise ServoError(f"{self.servo(servo_id)}: {message}", servo_id, bits)
 
-    def sync_reader(self, start: int, length: int, ids: Iterable[int], fast: bool) -> SyncReader:
-        return SyncReader(self.port, self.handler, start, length, list(ids), fast)
+    def sync_reader(self, block: Block, ids: Iterable[int], fast: bool) -> SyncReader:
+        """A (Fast) Sync Read of `block` from the servos `ids`."""
+        return SyncReader(self.port, self.handler, block.address, block.size, list(ids), fast)
 
-    def sync_writer(self, start: int, length: int) -> GroupSyncWrite:
-        return GroupSyncWrite(self.port, self.handler, start, length)
+    def sync_writer(self, block: Block) -> GroupSyncWrite:
+        """A Sync Write of `block`."""
+        return GroupSyncWrite(self.port, self.handler, block.address, block.size)
 
     def sync_read(self, reader: SyncReader, what: str) -> None:
         """One sync read with retries; on persistent failure name the servo that is missing."""

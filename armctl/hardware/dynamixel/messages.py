@@ -19,11 +19,9 @@ from dynamixel_sdk.robotis_def import (
     COMM_TX_FAIL,
 )
 
+from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
 from armctl.dynamixel.table import decode_hardware_error
 from armctl.hardware.dynamixel.sdk_fixes import PacketHandler
-
-ALERT_BIT = 0x80  # status packet error byte: the servo has a Hardware Error Status
-ACCESS_ERROR = 7  # status packet error number: e.g. EEPROM write while torque is on
 
 _RESULT_HINTS = {
     COMM_RX_TIMEOUT: "no reply: check the baud rate (arm file bus.baudrate or --baud), the servo id and "
@@ -38,26 +36,16 @@ _RESULT_HINTS = {
 }
 
 _PACKET_ERROR_HINTS = {
-    1: "the servo could not process the instruction",
-    2: "the servo does not know the instruction (an old firmware?)",
-    3: "the servo saw a CRC error: noise on the bus",
-    4: "the value is outside the register's range",
-    5: "the data length does not match the register",
-    6: "the value is outside the servo's limit registers (position/velocity/current limits)",
-    7: "the register cannot be accessed: read-only, or an EEPROM register while torque is on",
+    ErrorCode.RESULT_FAIL: "the servo could not process the instruction",
+    ErrorCode.INSTRUCTION: "the servo does not know the instruction (an old firmware?)",
+    ErrorCode.CRC: "the servo saw a CRC error: noise on the bus",
+    ErrorCode.DATA_RANGE: "the value is outside the register's range",
+    ErrorCode.DATA_LENGTH: "the data length does not match the register",
+    ErrorCode.DATA_LIMIT: "the value is outside the servo's limit registers (position/velocity/current limits)",
+    ErrorCode.ACCESS: "the register cannot be accessed: read-only, or an EEPROM register while torque is on",
 }
 
 _HANDLER = PacketHandler()
-
-
-def is_alert(error: int) -> bool:
-    """True when a status packet's error byte has the alert bit (a Hardware Error Status is set)."""
-    return bool(error & ALERT_BIT)
-
-
-def error_number(error: int) -> int:
-    """The error number (0 = none) of a status packet's error byte, without the alert bit."""
-    return error & ~ALERT_BIT
 
 
 def describe_result(result: int) -> str:
