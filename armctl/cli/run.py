@@ -9,6 +9,8 @@ import sys
 import numpy as np
 
 from armctl.cli.common import EXIT_FAULT, EXIT_OK, load_job, report, setup_logging
+from armctl.dynamixel.baud import check_baud_rate
+from armctl.dynamixel.table import model_named
 from armctl.errors import ArmctlError, HardwareError
 
 NAME = "run"
@@ -98,6 +100,8 @@ def run(args) -> int:
         faults = _rehearsed_faults(args, spec.joint_names)
         if faults and args.port:
             raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
+        if args.port and args.baud is not None:
+            check_baud_rate(args.baud, [model_named(j.servo.model) for j in spec.joints])
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=False if args.hold else None)
     except (ArmctlError, ValueError) as e:

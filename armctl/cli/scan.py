@@ -1,7 +1,9 @@
 """`armctl scan`: find Dynamixel servos on a bus by broadcast ping at each baud rate asked.
 
-Prints one line per servo found: baud rate, id, model name, firmware version. On a
-pseudo-terminal (the virtual bus) the baud rate means nothing and every rate answers.
+Prints one line per servo found: baud rate, id, model name, firmware version. By default it
+tries every rate an X-series servo can be set to and dynamixel-sdk can open
+(`armctl.dynamixel.baud`). On a pseudo-terminal (the virtual bus) the baud rate means nothing
+and every rate answers.
 """
 
 from __future__ import annotations
@@ -11,17 +13,17 @@ import sys
 
 from armctl.errors import HardwareError, InputError
 from armctl.hardware.dynamixel.bus import DynamixelBus
+from armctl.dynamixel.baud import baud_rates, check_baud_rate
 from armctl.dynamixel.table import MODELS_BY_NUMBER
 
 NAME = "scan"
 HELP = "find servos on a bus: id, model, firmware (broadcast ping at each baud rate)"
-DEFAULT_BAUDS = (57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", required=True, metavar="DEV", help="serial device, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, nargs="+", metavar="N",
-                        help="baud rates to try [bit/s] (default: %s)" % " ".join(map(str, DEFAULT_BAUDS)))
+                        help="baud rates to try [bit/s] (default: %s)" % " ".join(map(str, baud_rates())))
 
 
 def ping_all(bus: DynamixelBus) -> list[tuple[int, int, str, int]]:
@@ -34,13 +36,19 @@ def ping_all(bus: DynamixelBus) -> list[tuple[int, int, str, int]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    bauds = args.baud or DEFAULT_BAUDS
+    bauds = args.baud or baud_rates()
+    try:
+        for baud in bauds:
+            check_baud_rate(baud)
+    except InputError as e:
+        print(f"armctl scan: {e}", file=sys.stderr)
+        return 2
     rows = []
     for baud in bauds:
         bus = DynamixelBus(args.port, baud)
         try:
             bus.open()
-        except (InputError, HardwareError) as e:  # bad baud, missing device, no permission, busy
+        except HardwareError as e:  # missing device, no permission, busy
             print(f"armctl scan: {e}", file=sys.stderr)
             return 2
         try:

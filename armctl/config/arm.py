@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from armctl.dynamixel.baud import baud_rates
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.dynamixel.units import radians_to_ticks
 
@@ -22,8 +23,6 @@ GROUPS = ("shoulder", "elbow", "wrist")
 MAX_GROUP_JOINTS = 3  # a 3-joint group reaches every orientation; more would be redundant
 SERVO_IDS = (0, 252)  # Protocol 2.0 ids; 253 is reserved, 254 is broadcast
 PROTOCOLS = (2.0,)  # armctl speaks Dynamixel Protocol 2.0 only
-# X-series Baud Rate register (8) value -> bit/s (ROBOTIS e-manual, X-series control tables)
-BAUD_RATES = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 DEFAULT_MAX_ACCELERATION = 20.0  # [rad/s^2] when the arm file gives none
 
 
@@ -198,7 +197,7 @@ class BusSpec:
 
     def __post_init__(self):
         _apply("bus protocol", check_choice, self.protocol, PROTOCOLS)
-        _apply("bus baudrate", check_choice, self.baudrate, BAUD_RATES)
+        _apply("bus baudrate", check_choice, self.baudrate, baud_rates())
 
 
 class ChainEntry(NamedTuple):
@@ -225,7 +224,6 @@ def chain_problems(entries: Sequence[ChainEntry], baudrate: int | None) -> list[
     first_id: dict[int, int] = {}
     group_size: dict[str, int] = {}
     previous: tuple[int, ChainEntry] | None = None  # the last joint with a usable group
-    baud_code = BAUD_RATES.index(baudrate) if baudrate in BAUD_RATES else None
     for i, entry in enumerate(entries):
         if entry.name is not None:
             if entry.name in first_name:
@@ -249,12 +247,11 @@ def chain_problems(entries: Sequence[ChainEntry], baudrate: int | None) -> list[
                                                          f"in group {entry.group!r}, this is the "
                                                          f"{MAX_GROUP_JOINTS + 1}th"))
             previous = (i, entry)
-        if entry.model in MODELS_BY_NAME and baud_code is not None:
-            top = MODELS_BY_NAME[entry.model].registers["Baud_Rate"].range[1]
-            if baud_code > top:
-                problems.append(ChainProblem(i, "servo.model", f"{entry.model} cannot run at "
-                                                               f"{baudrate} baud (at most "
-                                                               f"{BAUD_RATES[top]})"))
+        if entry.model in MODELS_BY_NAME and baudrate is not None:
+            usable = baud_rates([MODELS_BY_NAME[entry.model]])
+            if baudrate not in usable:
+                problems.append(ChainProblem(i, "servo.model", f"{entry.model} cannot run at {baudrate} baud; "
+                                                               f"it can run at {', '.join(map(str, usable))}"))
     return problems
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from armctl.config.arm import (BAUD_RATES, DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS,
+from armctl.config.arm import (DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS,
                                AngleUnit, ArmSpec, BusSpec, ChainEntry, JointSpec, ServoSpec,
                                chain_problems, check_axis, check_choice, check_direction,
                                check_limits, check_positive, check_servo_id, check_speed,
@@ -19,6 +19,7 @@ from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems,
                                     choice, integer, number, numbers, read_yaml, sequence, text)
 from armctl.errors import ConfigError, ConfigProblem
 from armctl.resources import data_dir
+from armctl.dynamixel.baud import baud_rates
 from armctl.dynamixel.table import MODELS_BY_NAME
 
 PRESET_SUFFIX = ".yaml"
@@ -123,7 +124,7 @@ def _read_bus(node: Node | None, problems: Problems) -> tuple[BusSpec | Any, int
     if bus is None:
         return INVALID, None
     protocol = bus.optional("protocol", choice(*PROTOCOLS), defaults.protocol)
-    baudrate = bus.optional("baudrate", checked(integer, lambda b: check_choice(b, BAUD_RATES)),
+    baudrate = bus.optional("baudrate", checked(integer, lambda b: check_choice(b, baud_rates())),
                             defaults.baudrate)
     bus.finish()
     spec = BusSpec(protocol, baudrate) if _valid(protocol, baudrate) else INVALID

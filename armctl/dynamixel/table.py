@@ -12,7 +12,8 @@ limit, ...) are listed in `DYNAMIC_LIMITS` (writing outside them is a Data Limit
 Indirect Address/Data and the XM540 external ports are not modelled. Registers read or
 written together are a `Block` (`ServoModel.block`), whose layout comes from the table.
 What some register values mean is here too: `OperatingMode`, `StatusReturnLevel`,
-`HardwareErrorBit`; the size of their LSBs is in `armctl.dynamixel.units`.
+`HardwareErrorBit`; the size of their LSBs is in `armctl.dynamixel.units`, the Baud Rate
+values in `armctl.dynamixel.baud`.
 """
 
 from __future__ import annotations

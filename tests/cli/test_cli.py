@@ -168,6 +168,17 @@ def test_check_reports_every_problem_and_passes_good_files(tmp_path):
     assert "armctl-4.yaml: ok" in result.stdout
 
 
+def test_check_refuses_a_baud_rate_the_servos_and_the_sdk_do_not_share(tmp_path):
+    text = (REPO / "configs" / "arms" / "armctl-4.yaml").read_text()
+    line = next(i for i, row in enumerate(text.splitlines(), 1) if "baudrate: 1000000" in row)
+    arm = tmp_path / "fast.yaml"
+    arm.write_text(text.replace("baudrate: 1000000", "baudrate: 4500000"))  # the e-manual's top rate
+    result = armctl("check", str(arm))
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [f"{arm}:{line}: bus.baudrate: expected one of 9600, 57600, 115200, "
+                                          "1000000, 2000000, 3000000, 4000000, got 4500000"]
+
+
 def test_plan_prints_the_table_and_writes_csv_and_plot(tmp_path):
     csv, png = tmp_path / "p.csv", tmp_path / "p.png"
     result = armctl("plan", "wave", "--csv", str(csv), "--plot", str(png))

@@ -17,6 +17,7 @@ from armctl.config.arm import ArmSpec, BusSpec, JointSpec, ServoSpec
 from armctl.config import find_arm, load_arm
 from armctl.config.arm_file import preset_names, presets_dir
 from armctl.config.yamltree import Mapping, Problems, parse_yaml, text
+from armctl.dynamixel import baud
 from armctl.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
@@ -258,8 +259,10 @@ BAD_LINES = [
       "torque_off_on_exit, joints, tool"]),
     (3, "bus: {protocol: 1.0}", ["3: bus.protocol: expected one of 2.0, got 1.0"]),
     (3, "bus: {baudrate: 123}",
+     ["3: bus.baudrate: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got 123"]),
+    (3, "bus: {baudrate: 4500000}",  # in the e-manual's table, but dynamixel-sdk cannot open it
      ["3: bus.baudrate: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, "
-      "4500000, got 123"]),
+      "got 4500000"]),
     (3, "bus: {baudrate: 1000000, port: /dev/ttyUSB0}",
      ["3: bus.port: unknown key; expected one of protocol, baudrate"]),
     (3, "bus: 1000000", ["3: bus: expected a mapping, got 1000000"]),
@@ -276,11 +279,17 @@ def test_bad_file_gives_exact_problems(tmp_path, line, new, expected):
     assert got == sorted(expected, key=lambda p: int(p.split(":")[0]))
 
 
-def test_a_model_that_cannot_run_at_the_bus_baud_rate(tmp_path):
+def test_a_model_that_cannot_run_at_the_bus_baud_rate(tmp_path, monkeypatch):
+    # Were dynamixel-sdk to open 4.5 Mbps, the XM430 could run at it and the XL330 still not.
+    monkeypatch.setattr(baud, "SDK_BAUD_RATES", baud.SDK_BAUD_RATES | {4_500_000})
     content = with_line(3, "bus: {baudrate: 4500000}").replace("{id: 2, model: XM430-W350}",
                                                                  "{id: 2, model: XL330-M288}")
     assert problems_of(tmp_path, content) == [
-        "18: joints[1].servo.model: XL330-M288 cannot run at 4500000 baud (at most 4000000)"]
+        "18: joints[1].servo.model: XL330-M288 cannot run at 4500000 baud; it can run at 9600, 57600, "
+        "115200, 1000000, 2000000, 3000000, 4000000"]
+    path = tmp_path / "xm430.yaml"
+    path.write_text(with_line(3, "bus: {baudrate: 4500000}"))
+    assert load_arm(path).bus.baudrate == 4_500_000
 
 
 def test_rad_file_messages_are_in_radians(tmp_path):
@@ -344,6 +353,7 @@ def test_a_file_with_many_problems_reports_all_of_them_in_line_order(tmp_path):
     assert problems_of(tmp_path, content) == [
         "1: tool: required key is missing",
         "3: bus.protocol: expected one of 2.0, got 1.0",
+        "3: bus.baudrate: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got 4500000",
         "7: joints[0].axis: expected 3 numbers, got 2",
         "9: joints[0].limits: expected lower < upper, got [150 deg, -150 deg]",
         "11: joints[0].servo.id: expected an id in 0..252, got 300",
@@ -357,7 +367,6 @@ def test_a_file_with_many_problems_reports_all_of_them_in_line_order(tmp_path):
         "16: joints[1].limits: expected limits the servo can reach (ticks 0..4095), got [-190 deg, 190 deg]"
         " -> ticks -114..4210 with offset 0 deg, direction 1",
         f"17: joints[1].max_velocty: unknown key; did you mean 'max_velocity'? expected one of {JOINT_KEYS}",
-        "18: joints[1].servo.model: XL330-M288 cannot run at 4500000 baud (at most 4000000)",
         "20: joints[2].servo.id: duplicate servo id 1 (also joints[1])",
         "21: joints[3].group: expected the joints of group 'shoulder' to be contiguous in the chain, "
         "but joints[2] (c) is in group 'elbow'",

@@ -428,6 +428,33 @@ def test_scan_refuses_a_baud_rate_the_sdk_cannot_set(capsys):
     assert "baud rate 12345 is not one the Dynamixel SDK supports" in capsys.readouterr().err
 
 
+USABLE = "9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000"
+
+
+def test_scan_checks_every_rate_before_it_opens_the_port(capsys):
+    assert main(["scan", "--port", "/dev/nonexistent-dxl", "--baud", "1000000", "4500000"]) == 2
+    assert capsys.readouterr().err == (
+        "armctl scan: baud rate 4500000 is not one the Dynamixel SDK supports and a Dynamixel X-series servo "
+        f"can be set to; use one of {USABLE}\n")
+
+
+def test_scan_tries_every_usable_rate_by_default(capsys):
+    with pytest.raises(SystemExit):
+        main(["scan", "--help"])
+    assert f"(default: {USABLE.replace(',', '')})" in " ".join(capsys.readouterr().out.split())
+
+
+def test_run_refuses_a_baud_rate_the_servos_cannot_use_before_connecting(capsys):
+    assert main(["run", "wave", "--arm", "armctl-4", "--port", "/dev/nonexistent-dxl", "--baud", "4500000"]) == 2
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"baud rate 4500000 is not one the Dynamixel SDK supports and XM430-W350 can be set to; use one of {USABLE}")
+
+
+def test_the_bus_refuses_a_baud_rate_the_servos_cannot_use():
+    with pytest.raises(InputError, match=f"XL330-M288 can be set to; use one of {USABLE}$"):
+        dynamixel_bus.DynamixelBus("/dev/nonexistent-dxl", 4500000, models=[MODELS_BY_NAME["XL330-M288"]]).open()
+
+
 def test_scan_of_a_silent_bus_says_what_to_check(capsys):
     removed = Faults(removals=tuple(ServoRemoval(j.servo.id, 0.0) for j in ARM4.joints))
     with VirtualBus(ARM4, faults=removed) as bus:

@@ -137,7 +137,7 @@ class DynamixelBackend:
         self._lower = np.array([j.limits[0] for j in arm.joints]) - 1e-9  # [rad] round-off allowance
         self._upper = np.array([j.limits[1] for j in arm.joints]) + 1e-9
         self._bus = DynamixelBus(port, baudrate or arm.bus.baudrate, retries=retries,
-                                 labels={j.servo.id: j.name for j in arm.joints})
+                                 labels={j.servo.id: j.name for j in arm.joints}, models=self._models)
         self.servos: tuple[ServoInfo, ...] = ()
         self.fast_sync_read: bool | None = None
         self.latency_timer_ms: int | None = None

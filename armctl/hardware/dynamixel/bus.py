@@ -21,8 +21,9 @@ import serial
 from dynamixel_sdk import GroupSyncWrite
 from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_SUCCESS
 
+from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
-from armctl.dynamixel.table import COMMON_REGISTERS, Block, Register
+from armctl.dynamixel.table import COMMON_REGISTERS, Block, Register, ServoModel
 from armctl.errors import HardwareError, InputError, ServoError
 from armctl.hardware.dynamixel.messages import (
     describe_hardware_error,
@@ -83,25 +84,30 @@ def check_latency_timer(port: str) -> int | None:
 
 
 class DynamixelBus:
-    """A Protocol 2.0 bus on `port` at `baudrate`; `labels` names servos in messages (id -> joint)."""
+    """A Protocol 2.0 bus on `port` at `baudrate` [bit/s]; `labels` names servos in messages (id -> joint).
 
-    def __init__(self, port: str, baudrate: int, *, retries: int = 3, labels: Mapping[int, str] | None = None):
+    models: the servo models on the bus, whose Baud Rate tables `baudrate` must be in (None:
+    any X-series model's).
+    """
+
+    def __init__(self, port: str, baudrate: int, *, retries: int = 3, labels: Mapping[int, str] | None = None,
+                 models: Iterable[ServoModel] | None = None):
         if retries < 0:
             raise InputError(f"retries must be >= 0, got {retries}")
         self.port_name = port
         self.baudrate = baudrate
         self.retries = retries
         self.labels = dict(labels or {})
+        self.models = None if models is None else tuple(models)
         self.stats = BusStats()
         self.handler = PacketHandler()
         self.port: ExclusivePortHandler | None = None
 
     # --- port ---------------------------------------------------------------------------
     def open(self) -> None:
+        """Open the port; InputError for a baud rate the servos or the SDK lack, HardwareError if it fails."""
+        check_baud_rate(self.baudrate, self.models)
         port = ExclusivePortHandler(self.port_name)
-        if port.getCFlagBaud(self.baudrate) <= 0:
-            raise InputError(f"baud rate {self.baudrate} is not one the Dynamixel SDK supports; "
-                             "use one of 57600, 115200, 1000000, 2000000, 3000000, 4000000")
         port.baudrate = self.baudrate
         try:
             port.openPort()
