@@ -16,12 +16,13 @@ from typing import NamedTuple
 import numpy as np
 
 from armctl.dynamixel.baud import baud_rates
+from armctl.dynamixel.codec import MAX_ID
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.dynamixel.units import radians_to_ticks
 
 GROUPS = ("shoulder", "elbow", "wrist")
 MAX_GROUP_JOINTS = 3  # a 3-joint group reaches every orientation; more would be redundant
-SERVO_IDS = (0, 252)  # Protocol 2.0 ids; 253 is reserved, 254 is broadcast
+SERVO_IDS = (0, MAX_ID)  # Protocol 2.0 ids; 253 is reserved, 254 is broadcast
 PROTOCOLS = (2.0,)  # armctl speaks Dynamixel Protocol 2.0 only
 DEFAULT_MAX_ACCELERATION = 20.0  # [rad/s^2] when the arm file gives none
 
