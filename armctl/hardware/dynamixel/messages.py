@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 
+from dynamixel_sdk.protocol2_packet_handler import TXPACKET_MAX_LEN
 from dynamixel_sdk.robotis_def import (
     COMM_NOT_AVAILABLE,
     COMM_PORT_BUSY,
@@ -31,7 +32,8 @@ _RESULT_HINTS = {
                      "`armctl scan --port DEV` lists what answers at which baud",
     COMM_PORT_BUSY: "the port is in use: another program or thread is talking on it; close it and retry",
     COMM_TX_FAIL: "could not write to the port: was the USB adapter unplugged?",
-    COMM_TX_ERROR: "the instruction packet is longer than the SDK allows (1024 bytes): fewer servos per packet",
+    COMM_TX_ERROR: f"the instruction packet is longer than the SDK allows ({TXPACKET_MAX_LEN} bytes): "
+                   "fewer servos per packet",
     COMM_NOT_AVAILABLE: "the instruction is not available for this protocol or id",
 }
 

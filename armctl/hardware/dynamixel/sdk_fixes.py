@@ -139,7 +139,7 @@ class SyncReader(GroupSyncRead):
     """`GroupSyncRead` of one block from fixed ids that keeps what the SDK's group drops.
 
     After `read()`: `data_dict[id]` the block's bytes, `errors[id]` each servo's status error
-    byte (alert bit 0x80 = hardware error), `failed_id` the servo whose reply was missing
+    byte (its alert bit, `codec.ALERT`: a hardware error), `failed_id` the servo whose reply was missing
     (plain sync read only; a fast sync read reply is one packet for all servos).
     ``fast`` picks Fast Sync Read (0x8A, one status packet) or Sync Read (0x82, one per servo).
     """
