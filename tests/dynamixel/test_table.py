@@ -36,8 +36,8 @@ def test_the_present_block_is_126_to_135_on_every_layout(model):
 
 def test_blocks_decode_one_servo_and_unpack_many():
     present = XM.block("Present_Current", "Present_Position")
-    one = (-5).to_bytes(2, "little", signed=True) + (-3).to_bytes(4, "little", signed=True) + (2048).to_bytes(4, "little")
-    two = (7).to_bytes(2, "little") + (12).to_bytes(4, "little") + (-1).to_bytes(4, "little", signed=True)
+    one = bytes.fromhex("FBFF FDFFFFFF 00080000")  # -5, -3, 2048, little-endian two's complement
+    two = bytes.fromhex("0700 0C000000 FFFFFFFF")  # 7, 12, -1
     assert present.decode(one) == {"Present_Current": -5, "Present_Velocity": -3, "Present_Position": 2048}
     assert present.decode(list(two))["Present_Position"] == -1  # dynamixel-sdk's lists too
     effort, velocity, position = present.unpack(one + two)
