@@ -1,6 +1,8 @@
 """The exceptions and warnings armctl raises: one root, specific subclasses.
 
-Messages say what was wrong, where, what was expected, and what to do next.
+Messages say what was wrong, where, what was expected, and what to do next. Every error
+pickles with its fields, so it can cross from a process of armctl's to another (the
+virtual bus serves from one).
 """
 
 from __future__ import annotations
@@ -44,6 +46,9 @@ class ConfigError(ArmctlError, ValueError):
         self.problems = [problems] if isinstance(problems, ConfigProblem) else list(problems)
         super().__init__("\n".join(str(p) for p in self.problems))
 
+    def __reduce__(self):
+        return type(self), (self.problems,)
+
 
 class PlanningError(ArmctlError):
     """A motion that cannot be planned as asked (refused before any servo moves)."""
@@ -56,6 +61,9 @@ class UnreachableError(PlanningError):
         super().__init__(message)
         self.distance = distance
 
+    def __reduce__(self):
+        return type(self), (str(self), self.distance)
+
 
 class JointLimitError(PlanningError):
     """A joint angle outside its limits; names the joint, the angle and the limit."""
@@ -66,6 +74,9 @@ class JointLimitError(PlanningError):
         self.joint = joint
         self.angle = angle
         self.limit = limit
+
+    def __reduce__(self):
+        return type(self), (str(self), self.joint, self.angle, self.limit)
 
 
 class HardwareError(ArmctlError):
@@ -79,6 +90,9 @@ class ServoError(HardwareError):
         super().__init__(message)
         self.servo_id = servo_id
         self.bits = bits
+
+    def __reduce__(self):
+        return type(self), (str(self), self.servo_id, self.bits)
 
 
 class GimbalLockWarning(UserWarning):

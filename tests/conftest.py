@@ -19,6 +19,8 @@ import pytest
 from hypothesis import settings
 from scipy.spatial.transform import Rotation
 
+from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
+
 settings.register_profile("ci", derandomize=True, deadline=None)
 settings.register_profile("dev", deadline=None)
 settings.register_profile("thorough", deadline=None, max_examples=3000)
@@ -57,3 +59,14 @@ def patient_sdk(monkeypatch):
     import dynamixel_sdk.port_handler
 
     monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 100)
+
+
+def mixed_arm() -> ArmSpec:
+    """Three joints on three models (XM430, XL430 reporting load, XL330), one mirrored with an offset:
+    the virtual bus's and the ideal servos' test arm."""
+    models = ["XM430-W350", "XL430-W250", "XL330-M288"]
+    joints = [JointSpec(f"j{i}", "shoulder", [0, 0, 1], [0, 0, 0.05], (-2.5, 2.5), 3.0,
+                        ServoSpec(i + 1, m, offset=0.2 if i == 1 else 0.0, direction=-1 if i == 1 else 1),
+                        max_acceleration=30.0)
+              for i, m in enumerate(models)]
+    return ArmSpec("mixed", tuple(joints), [0, 0, 0.1])

@@ -139,6 +139,19 @@ def test_few_plain_modules_at_the_top_and_every_subpackage_says_what_it_owns():
             assert doc and len(doc) > 40, f"{init.relative_to(PACKAGE.parent)} needs a docstring: what it owns"
 
 
+INTERPRETER_WIDE = {"setswitchinterval", "setrecursionlimit", "settrace", "setprofile", "set_threshold"}
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_module_changes_interpreter_wide_settings(name):
+    """armctl runs inside other people's programs: what it needs of the interpreter it gets
+    another way (the virtual bus serves from a process of its own)."""
+    tree = ast.parse(MODULES[name].read_text(encoding="utf-8"))
+    calls = {node.func.attr for node in ast.walk(tree)
+             if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)}
+    assert not calls & INTERPRETER_WIDE
+
+
 def test_config_does_not_import_hardware():
     config = {m for m in MODULES if part(m) == "config"}
     assert not any(part(t) == "hardware" for m in config for t in GRAPH[m])

@@ -46,7 +46,7 @@ def _non_negative(text: str) -> float:
 
 
 def _removal(text: str):
-    from armctl.emulator.bus import ServoRemoval
+    from armctl.emulator.faults import ServoRemoval
 
     match = _REMOVAL.match(text)
     if not match:
@@ -55,7 +55,7 @@ def _removal(text: str):
 
 
 def _error(text: str):
-    from armctl.emulator.bus import ErrorInjection
+    from armctl.emulator.faults import ErrorInjection
 
     match = _ERROR.match(text)
     if not match:
@@ -90,7 +90,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from armctl.config import find_arm, load_arm
-    from armctl.emulator.bus import Faults, VirtualBus
+    from armctl.emulator.faults import Faults
+    from armctl.emulator.server import BusServer
 
     try:
         arm = load_arm(find_arm(args.arm))
@@ -115,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     stop = threading.Event()  # SIGTERM and Ctrl-C stop it cleanly from here on, whenever they come
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGTERM, signal.SIGINT)}
-    bus = VirtualBus(arm, backend=backend, faults=faults, overload_time=args.overload_time)
+    bus = BusServer(arm, backend=backend, faults=faults, overload_time=args.overload_time)
     try:
         bus.start()
         print(bus.port, flush=True)

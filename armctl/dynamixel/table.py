@@ -191,6 +191,10 @@ class ServoModel:
             raise ValueError(f"model {self.name}: a model with {'a current' if self.current_unit else 'a load'} "
                              f"unit must have {present}")
 
+    def __reduce__(self):
+        """A model pickles as its Model Number: the table holds one copy of each."""
+        return _model_numbered, (self.number,)
+
     def register(self, name: str) -> Register:
         """The register called `name`; KeyError naming the valid choices otherwise."""
         try:
@@ -390,6 +394,10 @@ def _common_registers() -> dict[str, Register]:
 # and write before it knows a servo's model (Firmware_Version, Torque_Enable,
 # Hardware_Error_Status, ...). Their defaults and ranges may differ: a model's own table has those.
 COMMON_REGISTERS: Mapping[str, Register] = MappingProxyType(_common_registers())
+
+
+def _model_numbered(number: int) -> ServoModel:
+    return MODELS_BY_NUMBER[number]
 
 
 def model_named(name: str) -> ServoModel:

@@ -1,191 +1,140 @@
-"""A virtual Dynamixel Protocol 2.0 bus on a pseudo-terminal, whose servos are backend joints.
+"""`VirtualBus`: a virtual Dynamixel bus served from a process of its own.
 
-`VirtualBus(arm)` opens a pty pair and serves the arm's servos (one `VirtualServo` per
-joint, ids and models from the arm file) to any client that opens `bus.port`, such as the
-real dynamixel-sdk. A background thread reads instruction packets (CRC checked; bad ones
-ignored, as a servo does), answers with stuffed status packets after each servo's Return
-Delay Time, and advances the backend to the wall clock: Goal Position goes to
-`backend.command`, Torque Enable to `backend.enable/disable`, and `backend.read()` fills the
-present registers. Faults (`Faults`) drop or corrupt replies, add latency, remove servos and
-raise hardware error bits; `stats()` counts what arrived.
+A `BusServer` (`armctl.emulator.server`) answers on its pseudo-terminal from a thread, and a
+Python thread needs the interpreter lock for every reply. A client in the same process
+holds that lock while it works (dynamixel-sdk polls its port in a busy loop), so an
+in-process server answers late, at random. `VirtualBus` forks a child process that runs the
+server and nothing else: its replies wait for no client. This process keeps the server's
+Python API through proxies: `servo(id)` and `backend` forward attribute reads and method
+calls to the child (values come back as copies), and the bus's own methods are forwarded
+alike. No interpreter-wide setting of this process is changed.
 
     with VirtualBus(arm, faults=Faults(drop=0.01)) as bus:
         port = PortHandler(bus.port)
+        bus.servo(2).get("Present_Position")
+
+The server is built here, so a bad arm, backend or fault raises at once, in this process;
+the child starts it. The child stops when `stop()` is called, and by itself when this
+process goes away (its end of the pipe closes).
 """
 
 from __future__ import annotations
 
-import logging
+import functools
+import gc
 import os
-import select
-import sys
+import pickle
+import resource
 import threading
 import time
-import tty
-from collections import Counter
 from collections.abc import Mapping
-from dataclasses import dataclass
-
-import numpy as np
+from multiprocessing import Pipe
 
 from armctl.config.arm import ArmSpec
+from armctl.emulator.faults import Faults
+from armctl.emulator.server import BusServer
 from armctl.errors import HardwareError
-from armctl.hardware.backend import Backend
-from armctl.dynamixel.table import HARDWARE_ERROR_BITS, HardwareErrorBit, model_named
-from armctl.dynamixel.codec import PacketReader
-from armctl.emulator.instructions import InstructionHandler
-from armctl.emulator.servo import VirtualServo
 
-log = logging.getLogger(__name__)
-
-POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
-FRESH = 0.001  # [s] present registers older than this are refreshed before a packet is handled
-STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
-# |effort| at or above this fraction of the stall torque counts as overload: a simulated
-# actuator clamps its force at the stall torque, so "above stall" means "saturated".
-OVERLOAD_LEVEL = 0.999
-# A client in the same process (the SDK polls the port in a busy loop) holds the GIL for
-# the interpreter's switch interval (5 ms) at a time, and the serve thread needs it several
-# times per reply: the SDK's ~34 ms timeouts then fail at random. While any bus runs, the
-# switch interval is lowered to this and restored when the last bus stops.
-SWITCH_INTERVAL = 2e-4  # [s]
-_switch_lock = threading.Lock()
-_running_buses = 0
-_saved_interval = 0.0
+START_TIMEOUT = 30.0  # [s] for the child to open its pty and connect its backend (MuJoCo compiles a model)
+STOP_TIMEOUT = 5.0  # [s] for the child to stop serving and close its backend
+_CALLABLE = "callable"
 
 
-def _share_the_gil(starting: bool) -> None:
-    global _running_buses, _saved_interval
-    with _switch_lock:
-        if starting:
-            if _running_buses == 0:
-                _saved_interval = sys.getswitchinterval()
-                sys.setswitchinterval(min(_saved_interval, SWITCH_INTERVAL))
-            _running_buses += 1
-        else:
-            _running_buses -= 1
-            if _running_buses == 0:
-                sys.setswitchinterval(_saved_interval)
+class _Remote:
+    """An object of the child (a servo, the backend): attribute reads and method calls go there."""
 
+    def __init__(self, bus: VirtualBus, target: tuple):
+        object.__setattr__(self, "_bus", bus)
+        object.__setattr__(self, "_target", target)
 
-@dataclass(frozen=True)
-class ServoRemoval:
-    """Servo `servo_id` stops answering at bus time `at` [s]."""
+    def __getattr__(self, name: str):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        value = self._bus._ask("get", self._target, name)
+        if value == _CALLABLE:
+            return functools.partial(self._bus._ask, "call", self._target, name)
+        return value
 
-    servo_id: int
-    at: float = 0.0
+    def __setattr__(self, name: str, value) -> None:
+        raise AttributeError(f"{name}: a virtual bus object is changed through its methods (it lives in the "
+                             "bus's process)")
 
-
-@dataclass(frozen=True)
-class ErrorInjection:
-    """Hardware Error Status bit `bit` rises on servo `servo_id` at bus time `at` [s]."""
-
-    servo_id: int
-    bit: int
-    at: float = 0.0
-
-    def __post_init__(self):
-        if self.bit not in HARDWARE_ERROR_BITS:
-            raise ValueError(f"hardware error bit must be one of {sorted(HARDWARE_ERROR_BITS)} "
-                             f"({', '.join(HARDWARE_ERROR_BITS.values())}), got {self.bit}")
-
-
-@dataclass(frozen=True)
-class Faults:
-    """What goes wrong on the bus. Probabilities per status packet; times on the bus clock [s]."""
-
-    drop: float = 0.0  # fraction of replies never sent
-    corrupt: float = 0.0  # fraction of replies with one byte flipped
-    latency: float = 0.0  # [s] added before every reply
-    removals: tuple[ServoRemoval, ...] = ()
-    errors: tuple[ErrorInjection, ...] = ()
-    seed: int = 0
-
-    def __post_init__(self):
-        for name in ("drop", "corrupt"):
-            value = getattr(self, name)
-            if not 0.0 <= value <= 1.0:
-                raise ValueError(f"{name} must be a fraction in [0, 1], got {value}")
-        if self.latency < 0:
-            raise ValueError(f"latency must be >= 0 s, got {self.latency}")
-        object.__setattr__(self, "removals", tuple(self.removals))
-        object.__setattr__(self, "errors", tuple(self.errors))
+    def __repr__(self) -> str:
+        return f"<{' '.join(map(str, self._target))} of the virtual bus on {self._bus.port}>"
 
 
 class VirtualBus:
-    """Protocol 2.0 servos of `arm` on a pseudo-terminal, served from a background thread.
+    """Protocol 2.0 servos of `arm` on a pseudo-terminal, served by a child process.
 
-    backend: any `Backend` over the arm's joints (default: the ideal `ProfileBackend`);
-    overload_time: [s] |effort| at the stall torque (`OVERLOAD_LEVEL`) for this long raises the
-    overload bit (torque goes off, as Shutdown's default has that bit); firmware: Firmware
-    Version of every servo, or {id: version} (default: the first with Fast Sync Read; older
-    servos ignore 0x8A/0x9A as unknown broadcast instructions).
+    The arguments are `BusServer`'s: backend (any `Backend` over the arm's joints, default
+    ideal-profile servos; it is connected and driven in the child), faults, overload_time,
+    firmware.
     """
 
-    def __init__(self, arm: ArmSpec, *, backend: Backend | None = None, faults: Faults = Faults(),
-                 overload_time: float = 1.0, firmware: int | Mapping[int, int] | None = None):
-        if backend is None:
-            from armctl.hardware.profile import ProfileBackend
-            backend = ProfileBackend(arm)
-        if tuple(backend.joint_names) != arm.joint_names:
-            raise HardwareError(f"the backend's joints {', '.join(backend.joint_names)} are not the arm's "
-                                f"{', '.join(arm.joint_names)} (same names, chain order)")
+    def __init__(self, arm: ArmSpec, *, backend=None, faults: Faults = Faults(), overload_time: float = 1.0,
+                 firmware: int | Mapping[int, int] | None = None):
+        self._server = BusServer(arm, backend=backend, faults=faults, overload_time=overload_time,
+                                 firmware=firmware)
         self.arm = arm
-        self.backend = backend
         self.faults = faults
-        self.overload_time = overload_time
-        self._rng = np.random.default_rng(faults.seed)
-        self.servos: list[VirtualServo] = []
-        for joint in arm.joints:  # ArmSpec has checked the models and that ids are unique
-            version = firmware.get(joint.servo.id) if isinstance(firmware, Mapping) else firmware
-            servo = VirtualServo(model_named(joint.servo.model), joint.servo.id, offset=joint.servo.offset,
-                                 direction=joint.servo.direction, firmware=version)
-            servo.torque_changed = self._torque_changed
-            self.servos.append(servo)
-        self._lower = np.array([j.limits[0] for j in arm.joints])
-        self._upper = np.array([j.limits[1] for j in arm.joints])
-        self._handler = InstructionHandler(self)
-        self._removed: set[int] = set()
-        self._pending_removals = list(faults.removals)
-        self._pending_errors = list(faults.errors)
-        self._over_since: dict[int, float] = {}
-        self._counts: Counter[str] = Counter()
-        self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self._master = self._slave = -1
         self.port = ""
-        self._t0 = 0.0
-        self.failure: Exception | None = None  # what stopped the serve thread, if anything did
+        self._pid = 0
+        self._pipe = None
+        self._lock = threading.Lock()  # one request on the pipe at a time
+        self._epoch = 0.0  # [s] monotonic time of bus time 0 (CLOCK_MONOTONIC is system-wide)
 
     # --- lifecycle --------------------------------------------------------------------
     def start(self) -> VirtualBus:
-        """Open the pty, connect the backend and start serving; `self.port` is the device path."""
-        self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)
-        self.port = os.ttyname(self._slave)
-        self.backend.connect()
-        self._t0 = time.monotonic() - self.backend.now()
-        self._sync_present()
-        self._stop.clear()
-        _share_the_gil(True)
-        self._thread = threading.Thread(target=self._serve, name=f"virtual-bus {self.port}", daemon=True)
-        self._thread.start()
-        log.info("virtual bus for arm %s on %s (%d servos)", self.arm.name, self.port, len(self.servos))
+        """Fork the serving process and wait until it serves; `self.port` is its device path."""
+        if self._pid:
+            raise HardwareError(f"the virtual bus on {self.port} is already serving")
+        ours, theirs = Pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: serve, then leave without running this process's exit handlers
+            status = 1
+            try:
+                gc.freeze()  # what it inherited is never collected here: no finalizer closes a reused fd
+                ours.close()
+                _keep_only((theirs.fileno(),))
+                status = _serve(self._server, theirs)
+            finally:
+                os._exit(status)
+        theirs.close()
+        self._pid, self._pipe = pid, ours
+        if not ours.poll(START_TIMEOUT):
+            self._reap(kill=True)
+            raise HardwareError(f"the virtual bus did not start within {START_TIMEOUT:g} s")
+        kind, value = ours.recv()
+        if kind == "error":
+            self._reap(kill=False)
+            raise value
+        self.port, self._epoch = value
         return self
 
     def stop(self) -> None:
-        """Stop serving, close the backend and the pty (idempotent)."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-            self._thread = None
-            _share_the_gil(False)
-        for fd in (self._master, self._slave):
-            if fd >= 0:
-                os.close(fd)
-        self._master = self._slave = -1
-        self.backend.close()
+        """Stop serving: the child closes its backend and its pty and exits (idempotent)."""
+        if not self._pid:
+            return
+        try:
+            with self._lock:
+                self._pipe.send(("stop",))
+                self._pipe.poll(STOP_TIMEOUT)
+        except (BrokenPipeError, EOFError, OSError):
+            pass  # the child is gone already
+        self._reap(kill=False)
+
+    def _reap(self, kill: bool) -> None:
+        deadline = time.monotonic() + (0.0 if kill else STOP_TIMEOUT)
+        while True:
+            done, _ = os.waitpid(self._pid, os.WNOHANG)
+            if done or time.monotonic() >= deadline:
+                break
+            time.sleep(0.01)
+        if not done:
+            os.kill(self._pid, 9)
+            os.waitpid(self._pid, 0)
+        self._pipe.close()
+        self._pid, self._pipe = 0, None
 
     def __enter__(self) -> VirtualBus:
         return self.start()
@@ -193,147 +142,113 @@ class VirtualBus:
     def __exit__(self, *exc) -> None:
         self.stop()
 
-    # --- Python API for tests and scripts ---------------------------------------------
-    @property
-    def serving(self) -> bool:
-        """True while the serve thread runs."""
-        return self._thread is not None and self._thread.is_alive()
+    # --- the server's API, here -------------------------------------------------------
+    def _ask(self, op: str, target: tuple, name: str, *args, **kwargs):
+        if not self._pid:
+            raise HardwareError("the virtual bus is not serving: start() it first")
+        with self._lock:
+            self._pipe.send((op, target, name, args, kwargs))
+            kind, value = self._pipe.recv()
+        if kind == "error":
+            raise value
+        return value
 
     def now(self) -> float:
         """The bus clock [s]: wall time since start, aligned with the backend clock."""
-        return time.monotonic() - self._t0
+        return time.monotonic() - self._epoch
 
-    def stats(self) -> dict[str, int]:
-        """Counts: instructions by name ("SYNC_WRITE", ...), "crc_failures", "dropped", "corrupted"."""
-        with self._lock:
-            return dict(self._counts)
+    @property
+    def serving(self) -> bool:
+        """True while the child serves."""
+        return bool(self._pid) and self._ask("get", ("bus",), "serving")
 
-    def reset_stats(self) -> None:
-        with self._lock:
-            self._counts.clear()
+    @property
+    def failure(self) -> Exception | None:
+        """What stopped the serving thread, if anything did."""
+        return self._ask("get", ("bus",), "failure")
 
-    def remove_servo(self, servo_id: int, at: float | None = None) -> None:
-        """Servo `servo_id` stops answering now, or at bus time `at` [s]."""
-        with self._lock:
-            self._pending_removals.append(ServoRemoval(servo_id, self.now() if at is None else at))
+    def servo(self, servo_id: int) -> _Remote:
+        """Servo `servo_id` (its control table and rules: `armctl.emulator.servo.VirtualServo`)."""
+        self._ask("get", ("servo", servo_id), "id")  # KeyError for an unknown id, here
+        return _Remote(self, ("servo", servo_id))
 
-    def raise_error(self, servo_id: int, bit: int, at: float | None = None) -> None:
-        """Raise Hardware Error Status `bit` on a servo now, or at bus time `at` [s]."""
-        with self._lock:
-            self._pending_errors.append(ErrorInjection(servo_id, bit, self.now() if at is None else at))
+    @property
+    def servos(self) -> list[_Remote]:
+        return [_Remote(self, ("servo", joint.servo.id)) for joint in self.arm.joints]
 
-    def servo(self, servo_id: int) -> VirtualServo:
-        for s in self.servos:
-            if s.id == servo_id:
-                return s
-        raise KeyError(f"no servo {servo_id} on the bus; ids: {[s.id for s in self.servos]}")
+    @property
+    def backend(self) -> _Remote:
+        """The backend whose joints the servos are, as the child drives it."""
+        return _Remote(self, ("backend",))
 
-    # --- used by the instruction handler ----------------------------------------------
-    def answering(self) -> list[VirtualServo]:
-        """Servos present on the bus, in id order."""
-        return sorted((s for s in self.servos if s.id not in self._removed), key=lambda s: s.id)
+    def __getattr__(self, name: str):  # stats, reset_stats, remove_servo, raise_error, ...
+        if name.startswith("_") or not hasattr(BusServer, name):
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        return getattr(_Remote(self, ("bus",)), name)
 
-    def count(self, key: str) -> None:
-        with self._lock:
-            self._counts[key] += 1
 
-    def goals_changed(self) -> None:
-        """Send every servo's Goal Position to the backend (clipped to the joint limits).
+def _keep_only(descriptors: tuple[int, ...]) -> None:
+    """Close every inherited descriptor above stderr but `descriptors`: a serial port or pty
+    this process had open must not stay open (or locked) because the child still holds it."""
+    limit = resource.getrlimit(resource.RLIMIT_NOFILE)[0]
+    low = 3
+    for fd in sorted(descriptors):
+        os.closerange(low, fd)
+        low = fd + 1
+    os.closerange(low, limit)
 
-        Servos with torque off send their present position: their goal register is not in force.
-        """
-        state = self.backend.read()
-        goals = np.array([s.goal_position() if s.torque_on else state.position[i]
-                          for i, s in enumerate(self.servos)])
-        self.backend.command(np.clip(goals, self._lower, self._upper))
 
-    def send(self, delay: float, packet: bytes) -> None:
-        """Write one status packet after `delay` [s] plus the latency fault; may drop or corrupt it."""
-        if self._rng.random() < self.faults.drop:
-            self.count("dropped")
-            return
-        if self._rng.random() < self.faults.corrupt:
-            data = bytearray(packet)
-            data[int(self._rng.integers(len(data)))] ^= 1 << int(self._rng.integers(8))
-            packet = bytes(data)
-            self.count("corrupted")
-        wait = delay + self.faults.latency
-        if wait > 0:
-            time.sleep(wait)  # overshoots by ~0.1 ms, but frees the CPU and the GIL for the client
-        os.write(self._master, packet)
-
-    # --- serve loop -------------------------------------------------------------------
-    def _serve(self) -> None:
-        reader = PacketReader()
-        last_byte = last_advance = time.monotonic()
+def _serve(server: BusServer, pipe) -> int:
+    """The child: start the server, then answer the parent's requests until told to stop or
+    the parent goes away; the exit status."""
+    try:
+        server.start()
+    except BaseException as e:  # noqa: BLE001 - every failure is the parent's to report
+        pipe.send(("error", _sendable(e)))
+        return 1
+    pipe.send(("ok", (server.port, time.monotonic() - server.now())))
+    try:
+        while True:
+            try:
+                request = pipe.recv()
+            except (EOFError, OSError):
+                return 0  # the parent is gone
+            if request[0] == "stop":
+                return 0
+            reply = _answer(server, *request)
+            try:
+                pipe.send(reply)
+            except (pickle.PicklingError, TypeError, AttributeError) as e:  # a value that cannot cross
+                pipe.send(("error", HardwareError(f"{request[2]}: its value cannot be sent from the bus's "
+                                                  f"process: {e}")))
+    finally:
+        server.stop()
         try:
-            while not self._stop.is_set():
-                ready, _, _ = select.select([self._master], [], [], POLL)
-                if not ready or time.monotonic() - last_advance > FRESH:
-                    self._advance()  # before answering, unless it was done just now
-                    last_advance = time.monotonic()
-                if ready:
-                    try:
-                        data = os.read(self._master, 4096)
-                    except OSError:  # no client has the slave open: EIO on Linux
-                        time.sleep(POLL)
-                        continue
-                    last_byte = time.monotonic()
-                    reader.feed(data)
-                    for packet in reader:
-                        self._handler.handle(packet)
-                    if reader.crc_failures:
-                        with self._lock:
-                            self._counts["crc_failures"] += reader.crc_failures
-                        reader.crc_failures = 0
-                elif reader.pending and time.monotonic() - last_byte > STALE_PARTIAL:
-                    reader.clear()
-        except Exception as e:  # the thread must not die silently: the client would only see timeouts
-            log.exception("virtual bus %s stopped on an error", self.port)
-            self.failure = e
+            pipe.send(("ok", None))
+        except OSError:
+            pass
 
-    def _advance(self) -> None:
-        """Bring the backend to the wall clock, apply due faults, refresh present registers."""
-        t = self.now()
-        if t > self.backend.now():
-            self.backend.wait_until(t)
-        with self._lock:
-            due = [r for r in self._pending_removals if r.at <= t]
-            self._pending_removals = [r for r in self._pending_removals if r.at > t]
-            raised = [e for e in self._pending_errors if e.at <= t]
-            self._pending_errors = [e for e in self._pending_errors if e.at > t]
-        for removal in due:
-            self._removed.add(removal.servo_id)
-            log.info("servo %d removed from the bus at %.3f s", removal.servo_id, t)
-        for injection in raised:
-            self.servo(injection.servo_id).raise_hardware_error(injection.bit)
-        self._sync_present()
 
-    def _sync_present(self) -> None:
-        state = self.backend.read()
-        for i, servo in enumerate(self.servos):
-            effort = float(state.effort[i])
-            servo.set_present(float(state.position[i]), float(state.velocity[i]), effort, state.time)
-            self._check_overload(servo, effort, state.time)
-
-    def _check_overload(self, servo: VirtualServo, effort: float, t: float) -> None:
-        if not (servo.torque_on and np.isfinite(effort) and abs(effort) >= OVERLOAD_LEVEL * servo.model.stall_torque):
-            self._over_since.pop(servo.id, None)
-            return
-        since = self._over_since.setdefault(servo.id, t)
-        overloaded = servo.get("Hardware_Error_Status") >> HardwareErrorBit.OVERLOAD & 1
-        if t - since >= self.overload_time and not overloaded:
-            servo.raise_hardware_error(HardwareErrorBit.OVERLOAD)
-
-    def _torque_changed(self, servo: VirtualServo, on: bool) -> None:
-        joint = self.arm.joints[self.servos.index(servo)].name
-        t = self.now()
-        if t > self.backend.now():
-            self.backend.wait_until(t)  # the change happens now, not at the last poll
-        if on:
-            self.backend.enable([joint])
-            self._sync_present()
-            servo.set("Goal_Position", servo.get("Present_Position"))
-            self.goals_changed()
+def _answer(server: BusServer, op: str, target: tuple, name: str, args: tuple, kwargs: dict) -> tuple:
+    try:
+        if target[0] == "bus":
+            owner = server
+        elif target[0] == "servo":
+            owner = server.servo(target[1])
         else:
-            self.backend.disable([joint])
+            owner = server.backend
+        value = getattr(owner, name)
+        if op == "get":
+            return ("ok", _CALLABLE if callable(value) else value)
+        return ("ok", value(*args, **kwargs))
+    except Exception as e:  # noqa: BLE001 - raised again in the parent
+        return ("error", _sendable(e))
+
+
+def _sendable(error: BaseException) -> BaseException:
+    """`error`, or a HardwareError with its text where it cannot be pickled across the pipe."""
+    try:
+        pickle.loads(pickle.dumps(error))
+        return error
+    except Exception:  # noqa: BLE001
+        return HardwareError(f"{type(error).__name__}: {error}")

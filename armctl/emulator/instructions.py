@@ -20,7 +20,7 @@ from armctl.dynamixel.codec import (
 from armctl.dynamixel.table import StatusReturnLevel
 
 if TYPE_CHECKING:
-    from armctl.emulator.bus import VirtualBus
+    from armctl.emulator.server import BusServer
     from armctl.emulator.servo import VirtualServo
 
 
@@ -29,9 +29,9 @@ def _word(data: bytes, at: int) -> int:
 
 
 class InstructionHandler:
-    """Executes instruction packets on a `VirtualBus`'s servos and sends the replies."""
+    """Executes instruction packets on a `BusServer`'s servos and sends the replies."""
 
-    def __init__(self, bus: VirtualBus):
+    def __init__(self, bus: BusServer):
         self.bus = bus
         self._single = {
             Instruction.PING: self._ping,

@@ -28,7 +28,7 @@ from armctl.errors import HardwareError, InputError, PlanningError, ServoError
 from armctl.hardware.dynamixel.backend import DynamixelBackend
 from armctl.hardware.mujoco.backend import MujocoBackend
 from armctl.scene.model import build_model, joint_qpos_indices
-from armctl.emulator.bus import ErrorInjection, Faults, VirtualBus
+from armctl.emulator import ErrorInjection, Faults, VirtualBus
 from armctl.scene.actuators import servo_dynamics
 from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan

@@ -80,3 +80,30 @@ def test_units_are_the_emanuals():
     assert (units.VOLTAGE_UNIT, units.RETURN_DELAY_UNIT, units.REALTIME_TICK_UNIT, units.LOAD_UNIT) == (
         0.1, 2e-6, 1e-3, 0.001)
     assert all(m.resolution == units.TICKS_PER_TURN == 4096 for m in MODELS_BY_NAME.values())
+
+
+def test_model_table_against_the_emanual():
+    """Model numbers and units as the e-manual control-table pages give them."""
+    numbers = {m.name: m.number for m in MODELS_BY_NAME.values()}
+    assert numbers == {"XL330-M077": 1190, "XL330-M288": 1200, "XL430-W250": 1060, "XC430-W150": 1070,
+                       "XM430-W210": 1030, "XM430-W350": 1020, "XM540-W150": 1130, "XM540-W270": 1120,
+                       "XH430-W350": 1000}
+    xm, xl = MODELS_BY_NAME["XM430-W350"], MODELS_BY_NAME["XL430-W250"]
+    assert xm.velocity_unit == pytest.approx(0.229 * 2 * np.pi / 60)
+    assert xm.current_unit == 0.00269 and xl.current_unit is None and xl.load_unit == 0.001
+    assert xm.effort_register.name == "Present_Current" and xl.effort_register.name == "Present_Load"
+    assert "Goal_Current" not in xl.registers and "Current_Limit" not in xl.registers
+    assert xm.max_velocity == pytest.approx(46 * 2 * np.pi / 60)  # 46 rev/min at 12 V
+    for model in MODELS_BY_NAME.values():
+        regs = sorted(model.registers.values(), key=lambda r: r.address)
+        assert all(a.address + a.size <= b.address for a, b in zip(regs, regs[1:]))  # no overlaps
+        assert all((r.area == "EEPROM") == (r.address < 64) for r in regs)
+        assert model.manual == f"https://emanual.robotis.com/docs/en/dxl/x/{model.name.lower()}/"
+    with pytest.raises(KeyError, match=r"XM430-W350 has no register 'Goal_Torque'; it has: Model_Number"):
+        xm.register("Goal_Torque")
+
+
+def test_register_encoding_is_little_endian_twos_complement():
+    reg = MODELS_BY_NAME["XM430-W350"].register("Goal_Velocity")
+    assert reg.encode(-2) == b"\xfe\xff\xff\xff" and reg.decode(b"\xfe\xff\xff\xff") == -2
+    assert reg.range == (-(1 << 31), (1 << 31) - 1)

@@ -5,48 +5,32 @@ own codec (the SDK 4.1.0 sends them unstuffed). The emulator runs on the wall cl
 moves are kept short (a few hundred ms).
 """
 
-import json
 import os
 import select
-import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import dynamixel_sdk.port_handler
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite,
     PacketHandler, PortHandler,
 )
 
-from armctl.config.arm import ArmSpec, JointSpec, ServoSpec
+from conftest import mixed_arm
+
 from armctl.config import find_arm, load_arm
-from armctl.errors import HardwareError, InputError
+from armctl.errors import HardwareError
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.hardware.profile import ProfileBackend
 from armctl.dynamixel.codec import Instruction, instruction_packet, parse_packets
-from armctl.emulator.bus import ErrorInjection, Faults, ServoRemoval, VirtualBus
-from armctl.dynamixel.units import radians_to_ticks, ticks_to_radians
-from armctl.emulator.servo import VirtualServo
+from armctl.emulator import ErrorInjection, Faults, ServoRemoval, VirtualBus
+from armctl.dynamixel.units import radians_to_ticks
 
 GOAL, PRESENT, TORQUE, LED, HW_ERROR = 116, 132, 64, 65, 70
 ACCESS, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, RESULT_FAIL, INSTRUCTION_ERROR = 7, 4, 5, 6, 1, 2
 REPO = Path(__file__).resolve().parents[2]
-
-
-def mixed_arm() -> ArmSpec:
-    """Three joints on three models, one mirrored with an offset."""
-    models = ["XM430-W350", "XL430-W250", "XL330-M288"]
-    joints = [JointSpec(f"j{i}", "shoulder", [0, 0, 1], [0, 0, 0.05], (-2.5, 2.5), 3.0,
-                        ServoSpec(i + 1, m, offset=0.2 if i == 1 else 0.0, direction=-1 if i == 1 else 1),
-                        max_acceleration=30.0)
-              for i, m in enumerate(models)]
-    return ArmSpec("mixed", tuple(joints), [0, 0, 0.1])
 
 
 @pytest.fixture
@@ -373,8 +357,8 @@ def test_overload_of_a_blocked_simulated_joint(sdk):
     from armctl.hardware.mujoco.backend import MujocoBackend
 
     arm = load_arm(find_arm("armctl-4"))
-    backend = MujocoBackend(arm)
-    with VirtualBus(arm, backend=backend, overload_time=0.2) as bus:
+    with VirtualBus(arm, backend=MujocoBackend(arm), overload_time=0.2) as bus:
+        backend = bus.backend  # the simulation, as the bus's process drives it
         backend.block_joint("shoulder_yaw", -0.05, 0.05)  # an obstacle in the way
         port, ph = sdk(bus)
         assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
@@ -435,16 +419,17 @@ def test_return_delay_time_is_honoured(bus):
     times = {0: [], 254: []}
     fd = os.open(bus.port, os.O_RDWR | os.O_NOCTTY)
     try:
-        for _ in range(25):
+        for _ in range(5):
             for units in times:
-                servo.set("Return_Delay_Time", units)
-                start = time.perf_counter()
-                os.write(fd, instruction_packet(1, Instruction.PING))
-                got = b""
-                while len(got) < 14:
-                    select.select([fd], [], [], 0.1)
-                    got += os.read(fd, 64)
-                times[units].append(time.perf_counter() - start)
+                servo.set("Return_Delay_Time", units)  # then pings back to back: none waits for the setting
+                for _ in range(6):
+                    start = time.perf_counter()
+                    os.write(fd, instruction_packet(1, Instruction.PING))
+                    got = b""
+                    while len(got) < 14:
+                        select.select([fd], [], [], 0.1)
+                        got += os.read(fd, 64)
+                    times[units].append(time.perf_counter() - start)
     finally:
         os.close(fd)
     assert 0.35e-3 < min(times[254]) - min(times[0]) < 2e-3
@@ -461,45 +446,6 @@ def test_faults_validate_their_values():
         Faults(drop=1.5)
     with pytest.raises(ValueError, match=r"latency must be >= 0 s, got -1"):
         Faults(latency=-1)
-
-
-def _emulate(*args):
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    return subprocess.Popen([sys.executable, "-m", "armctl", "emulate", *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
-
-
-@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT])
-def test_cli_prints_the_port_serves_and_writes_stats_on_exit(tmp_path, sdk, stop):
-    stats = tmp_path / "stats.json"
-    process = _emulate("--arm", "armctl-4", "--ideal", "--latency", "1", "--stats", str(stats))
-    try:
-        device = process.stdout.readline().strip()
-        assert device.startswith("/dev/pts/")
-        port = PortHandler(device)
-        assert port.openPort()
-        ph = PacketHandler(2.0)
-        found, result = ph.broadcastPing(port)
-        assert (result, sorted(found)) == (COMM_SUCCESS, [1, 2, 3, 4])
-        port.closePort()
-    finally:
-        process.send_signal(stop)
-        assert process.wait(timeout=10) == 0
-    assert json.loads(stats.read_text()) == {"PING": 1}
-
-
-@pytest.mark.parametrize("args, message", [
-    (["--drop", "2"], "argument --drop: expected a fraction in [0, 1], got 2"),
-    (["--remove-servo", "x"], "argument --remove-servo: expected ID@T (servo id, seconds), e.g. 3@2.5; got 'x'"),
-    (["--error", "1:1@0"], "argument --error: hardware error bit must be one of [0, 2, 3, 4, 5]"),
-    (["--ideal", "--remove-servo", "9@1"], "armctl emulate: no servo with id 9 in arm armctl-4; ids: 1, 2, 3, 4"),
-    (["--arm", "nope"], "armctl emulate: nope: no such arm file or preset; presets: armctl-4"),
-])
-def test_cli_bad_input_exits_2_with_a_message(args, message):
-    process = _emulate(*args)
-    out, err = process.communicate(timeout=20)
-    assert process.returncode == 2 and out == ""
-    assert message in err
 
 
 def test_fast_bulk_read_with_the_unpatched_sdk(bus, sdk):
@@ -524,121 +470,6 @@ def test_factory_reset_keeps_the_id_when_asked(bus, sdk):
     assert ph.factoryReset(port, 2, 0x01) == (COMM_SUCCESS, 0)  # all but the ID
     assert ph.read1ByteTxRx(port, 2, 9) == (250, COMM_SUCCESS, 0)
     assert ph.factoryReset(port, 2, 0x07) == (COMM_SUCCESS, DATA_RANGE)  # no such option
-
-
-# --- the parts the bus is built from ---------------------------------------------------
-
-def test_model_table_against_the_emanual():
-    """Model numbers and units as the e-manual control-table pages give them."""
-    numbers = {m.name: m.number for m in MODELS_BY_NAME.values()}
-    assert numbers == {"XL330-M077": 1190, "XL330-M288": 1200, "XL430-W250": 1060, "XC430-W150": 1070,
-                       "XM430-W210": 1030, "XM430-W350": 1020, "XM540-W150": 1130, "XM540-W270": 1120,
-                       "XH430-W350": 1000}
-    xm, xl = MODELS_BY_NAME["XM430-W350"], MODELS_BY_NAME["XL430-W250"]
-    assert xm.velocity_unit == pytest.approx(0.229 * 2 * np.pi / 60)
-    assert xm.current_unit == 0.00269 and xl.current_unit is None and xl.load_unit == 0.001
-    assert xm.effort_register.name == "Present_Current" and xl.effort_register.name == "Present_Load"
-    assert "Goal_Current" not in xl.registers and "Current_Limit" not in xl.registers
-    assert xm.max_velocity == pytest.approx(46 * 2 * np.pi / 60)  # 46 rev/min at 12 V
-    for model in MODELS_BY_NAME.values():
-        regs = sorted(model.registers.values(), key=lambda r: r.address)
-        assert all(a.address + a.size <= b.address for a, b in zip(regs, regs[1:]))  # no overlaps
-        assert all((r.area == "EEPROM") == (r.address < 64) for r in regs)
-        assert model.manual == f"https://emanual.robotis.com/docs/en/dxl/x/{model.name.lower()}/"
-    with pytest.raises(KeyError, match=r"XM430-W350 has no register 'Goal_Torque'; it has: Model_Number"):
-        xm.register("Goal_Torque")
-
-
-def test_register_encoding_is_little_endian_twos_complement():
-    reg = MODELS_BY_NAME["XM430-W350"].register("Goal_Velocity")
-    assert reg.encode(-2) == b"\xfe\xff\xff\xff" and reg.decode(b"\xfe\xff\xff\xff") == -2
-    assert reg.range == (-(1 << 31), (1 << 31) - 1)
-
-
-@given(st.floats(-3.0, 3.0), st.floats(-0.5, 0.5), st.sampled_from([1, -1]))
-def test_ticks_and_radians_round_trip(angle, offset, direction):
-    ticks = radians_to_ticks(angle, offset=offset, direction=direction)
-    assert abs(ticks_to_radians(ticks, offset=offset, direction=direction) - angle) <= np.pi / 4096 + 1e-12
-    assert ticks == round(2048 + (offset + direction * angle) * 4096 / (2 * np.pi))
-
-
-def test_tick_convention_examples():
-    assert radians_to_ticks(0.0) == 2048 and radians_to_ticks(np.pi / 2) == 3072
-    assert radians_to_ticks(np.pi / 2, direction=-1) == 1024
-    assert radians_to_ticks(0.0, offset=np.pi / 2) == 3072
-    assert np.array_equal(radians_to_ticks(np.array([0.0, np.pi])), [2048, 4096])
-    with pytest.raises(ValueError, match=r"direction must be \+1 or -1, got 0"):
-        radians_to_ticks(0.0, direction=0)
-
-
-@pytest.mark.parametrize("distance", [1.5, 0.1])
-def test_profile_backend_follows_the_trapezoid(distance):
-    """Time to the goal: d/v + v/a when cruise speed is reached, else 2 sqrt(d/a)."""
-    arm = mixed_arm()
-    backend = ProfileBackend(arm)
-    backend.connect()
-    backend.enable(["j0"])
-    backend.command(np.array([distance, 0.0, 0.0]))
-    v, a = min(3.0, MODELS_BY_NAME["XM430-W350"].max_velocity), 30.0
-    expected = distance / v + v / a if distance > v * v / a else 2 * np.sqrt(distance / a)
-    t, peak = 0.0, 0.0
-    while backend.read().position[0] != distance and t < 2.0:
-        t += 1e-3
-        backend.wait_until(t)
-        peak = max(peak, backend.read().velocity[0])
-    assert t == pytest.approx(expected, abs=1.5e-3)
-    assert peak <= v + 1e-9 and (distance < v * v / a or peak == pytest.approx(v))
-    assert backend.read().position[1] == 0.0 and backend.now() == pytest.approx(t)  # j1 was not enabled
-
-
-def test_profile_backend_checks_its_inputs():
-    arm = mixed_arm()
-    with pytest.raises(ValueError, match=r"initial: expected 3 joint angles, got shape \(2,\)"):
-        ProfileBackend(arm, initial=[0.0, 0.0])
-    backend = ProfileBackend(arm)
-    with pytest.raises(ValueError, match=r"command: expected shape \(3,\) for the joints j0, j1, j2, got \(4,\)"):
-        backend.command(np.zeros(4))
-    with pytest.raises(InputError, match=r"unknown joint\(s\) elbow; the arm mixed has: j0, j1, j2"):
-        backend.enable(["elbow"])
-
-
-@settings(max_examples=60, deadline=None)
-@given(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(0.0, 0.4))
-def test_profile_replans_from_motion_within_its_limits(first, second, switch):
-    """A goal changed mid-move: speed and acceleration stay within limits, the joint rests at the goal."""
-    arm = mixed_arm()
-    backend = ProfileBackend(arm)
-    backend.connect()
-    backend.enable(["j0"])
-    backend.command(np.array([first, 0.0, 0.0]))
-    vmax, amax, dt = min(3.0, MODELS_BY_NAME["XM430-W350"].max_velocity), 30.0, 1e-3
-    velocities = []
-    for k in range(2500):
-        if k == round(switch / dt):
-            backend.command(np.array([second, 0.0, 0.0]))
-        backend.wait_until(k * dt)
-        velocities.append(backend.read().velocity[0])
-    velocities = np.array(velocities)
-    assert np.all(np.abs(velocities) <= vmax + 1e-9)
-    assert np.all(np.abs(np.diff(velocities)) <= amax * dt + 1e-9)
-    assert backend.read().position[0] == pytest.approx(second, abs=1e-9) and velocities[-1] == 0.0
-
-
-@settings(max_examples=300, deadline=None)
-@given(st.integers(0, 150), st.binary(min_size=1, max_size=8), st.booleans())
-def test_a_write_is_all_or_nothing(address, data, torque):
-    """Whatever is written where: either exactly those bytes change, or none (with an error)."""
-    servo = VirtualServo(MODELS_BY_NAME["XM430-W350"], 1)
-    servo.set("Torque_Enable", int(torque))
-    before = bytes(servo.table)
-    error = servo.write(address, data)
-    after = bytes(servo.table)
-    if error:
-        assert after == before
-    else:
-        assert after[address: address + len(data)] == data
-        assert after[:address] == before[:address] and after[address + len(data):] == before[address + len(data):]
-        assert not (torque and address < 64)  # EEPROM stays locked with torque on
 
 
 def test_old_firmware_has_no_fast_sync_read(sdk):

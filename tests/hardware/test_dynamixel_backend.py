@@ -42,7 +42,7 @@ from armctl.hardware.dynamixel.messages import (
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.dynamixel.units import PROFILE_ACCELERATION_UNIT, RPM
 from armctl.hardware.profile import ProfileBackend
-from armctl.emulator.bus import Faults, ServoRemoval, VirtualBus
+from armctl.emulator import Faults, ServoRemoval, VirtualBus
 
 pytestmark = pytest.mark.usefixtures("patient_sdk")  # see conftest: a loaded machine is slow
 

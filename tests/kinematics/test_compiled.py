@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import armctl
 from armctl import rotation
 from armctl.kinematics import compiled
 from armctl.kinematics.chain import chain_rotation

@@ -1,0 +1,269 @@
+"""The servers of a virtual Dynamixel Protocol 2.0 bus: a pty whose servos are backend joints.
+
+`BusServer(arm)` opens a pty pair and serves the arm's servos (one `VirtualServo` per
+joint, ids and models from the arm file) to any client that opens `server.port`, such as
+the real dynamixel-sdk. A background thread reads instruction packets (CRC checked; bad
+ones ignored, as a servo does), answers with stuffed status packets after each servo's
+Return Delay Time, and advances the backend to the wall clock: Goal Position goes to
+`backend.command`, Torque Enable to `backend.enable/disable`, and `backend.read()` fills the
+present registers. Faults (`armctl.emulator.faults`) drop or corrupt replies, add latency,
+remove servos and raise hardware error bits; `stats()` counts what arrived.
+
+The serving thread needs the interpreter lock for every reply, so a server answers on time
+only in a process where no other thread keeps that lock busy: `armctl emulate` runs one in
+a process of its own, and `armctl.emulator.VirtualBus` runs one in a child process.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import select
+import threading
+import time
+import tty
+from collections import Counter
+from collections.abc import Mapping
+
+import numpy as np
+
+from armctl.config.arm import ArmSpec
+from armctl.errors import HardwareError
+from armctl.hardware.backend import Backend
+from armctl.dynamixel.table import HardwareErrorBit, model_named
+from armctl.dynamixel.codec import PacketReader
+from armctl.emulator.faults import ErrorInjection, Faults, ServoRemoval
+from armctl.emulator.instructions import InstructionHandler
+from armctl.emulator.servo import VirtualServo
+
+log = logging.getLogger(__name__)
+
+POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
+FRESH = 0.001  # [s] present registers older than this are refreshed before a packet is handled
+STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
+# |effort| at or above this fraction of the stall torque counts as overload: a simulated
+# actuator clamps its force at the stall torque, so "above stall" means "saturated".
+OVERLOAD_LEVEL = 0.999
+class BusServer:
+    """Protocol 2.0 servos of `arm` on a pseudo-terminal, served from a background thread.
+
+    backend: any `Backend` over the arm's joints (default: the ideal `ProfileBackend`);
+    overload_time: [s] |effort| at the stall torque (`OVERLOAD_LEVEL`) for this long raises the
+    overload bit (torque goes off, as Shutdown's default has that bit); firmware: Firmware
+    Version of every servo, or {id: version} (default: the first with Fast Sync Read; older
+    servos ignore 0x8A/0x9A as unknown broadcast instructions).
+    """
+
+    def __init__(self, arm: ArmSpec, *, backend: Backend | None = None, faults: Faults = Faults(),
+                 overload_time: float = 1.0, firmware: int | Mapping[int, int] | None = None):
+        if backend is None:
+            from armctl.hardware.profile import ProfileBackend
+            backend = ProfileBackend(arm)
+        if tuple(backend.joint_names) != arm.joint_names:
+            raise HardwareError(f"the backend's joints {', '.join(backend.joint_names)} are not the arm's "
+                                f"{', '.join(arm.joint_names)} (same names, chain order)")
+        self.arm = arm
+        self.backend = backend
+        self.faults = faults
+        self.overload_time = overload_time
+        self._rng = np.random.default_rng(faults.seed)
+        self.servos: list[VirtualServo] = []
+        for joint in arm.joints:  # ArmSpec has checked the models and that ids are unique
+            version = firmware.get(joint.servo.id) if isinstance(firmware, Mapping) else firmware
+            servo = VirtualServo(model_named(joint.servo.model), joint.servo.id, offset=joint.servo.offset,
+                                 direction=joint.servo.direction, firmware=version)
+            servo.torque_changed = self._torque_changed
+            self.servos.append(servo)
+        self._lower = np.array([j.limits[0] for j in arm.joints])
+        self._upper = np.array([j.limits[1] for j in arm.joints])
+        self._handler = InstructionHandler(self)
+        self._removed: set[int] = set()
+        self._pending_removals = list(faults.removals)
+        self._pending_errors = list(faults.errors)
+        self._over_since: dict[int, float] = {}
+        self._counts: Counter[str] = Counter()
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._master = self._slave = -1
+        self.port = ""
+        self._t0 = 0.0
+        self.failure: Exception | None = None  # what stopped the serve thread, if anything did
+
+    # --- lifecycle --------------------------------------------------------------------
+    def start(self) -> BusServer:
+        """Open the pty, connect the backend and start serving; `self.port` is the device path."""
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)
+        self.port = os.ttyname(self._slave)
+        self.backend.connect()
+        self._t0 = time.monotonic() - self.backend.now()
+        self._sync_present()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._serve, name=f"virtual-bus {self.port}", daemon=True)
+        self._thread.start()
+        log.info("virtual bus for arm %s on %s (%d servos)", self.arm.name, self.port, len(self.servos))
+        return self
+
+    def stop(self) -> None:
+        """Stop serving, close the backend and the pty (idempotent)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                os.close(fd)
+        self._master = self._slave = -1
+        self.backend.close()
+
+    def __enter__(self) -> BusServer:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # --- Python API for tests and scripts ---------------------------------------------
+    @property
+    def serving(self) -> bool:
+        """True while the serve thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def now(self) -> float:
+        """The bus clock [s]: wall time since start, aligned with the backend clock."""
+        return time.monotonic() - self._t0
+
+    def stats(self) -> dict[str, int]:
+        """Counts: instructions by name ("SYNC_WRITE", ...), "crc_failures", "dropped", "corrupted"."""
+        with self._lock:
+            return dict(self._counts)
+
+    def reset_stats(self) -> None:
+        with self._lock:
+            self._counts.clear()
+
+    def remove_servo(self, servo_id: int, at: float | None = None) -> None:
+        """Servo `servo_id` stops answering now, or at bus time `at` [s]."""
+        with self._lock:
+            self._pending_removals.append(ServoRemoval(servo_id, self.now() if at is None else at))
+
+    def raise_error(self, servo_id: int, bit: int, at: float | None = None) -> None:
+        """Raise Hardware Error Status `bit` on a servo now, or at bus time `at` [s]."""
+        with self._lock:
+            self._pending_errors.append(ErrorInjection(servo_id, bit, self.now() if at is None else at))
+
+    def servo(self, servo_id: int) -> VirtualServo:
+        for s in self.servos:
+            if s.id == servo_id:
+                return s
+        raise KeyError(f"no servo {servo_id} on the bus; ids: {[s.id for s in self.servos]}")
+
+    # --- used by the instruction handler ----------------------------------------------
+    def answering(self) -> list[VirtualServo]:
+        """Servos present on the bus, in id order."""
+        return sorted((s for s in self.servos if s.id not in self._removed), key=lambda s: s.id)
+
+    def count(self, key: str) -> None:
+        with self._lock:
+            self._counts[key] += 1
+
+    def goals_changed(self) -> None:
+        """Send every servo's Goal Position to the backend (clipped to the joint limits).
+
+        Servos with torque off send their present position: their goal register is not in force.
+        """
+        state = self.backend.read()
+        goals = np.array([s.goal_position() if s.torque_on else state.position[i]
+                          for i, s in enumerate(self.servos)])
+        self.backend.command(np.clip(goals, self._lower, self._upper))
+
+    def send(self, delay: float, packet: bytes) -> None:
+        """Write one status packet after `delay` [s] plus the latency fault; may drop or corrupt it."""
+        if self._rng.random() < self.faults.drop:
+            self.count("dropped")
+            return
+        if self._rng.random() < self.faults.corrupt:
+            data = bytearray(packet)
+            data[int(self._rng.integers(len(data)))] ^= 1 << int(self._rng.integers(8))
+            packet = bytes(data)
+            self.count("corrupted")
+        wait = delay + self.faults.latency
+        if wait > 0:
+            time.sleep(wait)  # overshoots by ~0.1 ms, but frees the CPU and the GIL for the client
+        os.write(self._master, packet)
+
+    # --- serve loop -------------------------------------------------------------------
+    def _serve(self) -> None:
+        reader = PacketReader()
+        last_byte = last_advance = time.monotonic()
+        try:
+            while not self._stop.is_set():
+                ready, _, _ = select.select([self._master], [], [], POLL)
+                if not ready or time.monotonic() - last_advance > FRESH:
+                    self._advance()  # before answering, unless it was done just now
+                    last_advance = time.monotonic()
+                if ready:
+                    try:
+                        data = os.read(self._master, 4096)
+                    except OSError:  # no client has the slave open: EIO on Linux
+                        time.sleep(POLL)
+                        continue
+                    last_byte = time.monotonic()
+                    reader.feed(data)
+                    for packet in reader:
+                        self._handler.handle(packet)
+                    if reader.crc_failures:
+                        with self._lock:
+                            self._counts["crc_failures"] += reader.crc_failures
+                        reader.crc_failures = 0
+                elif reader.pending and time.monotonic() - last_byte > STALE_PARTIAL:
+                    reader.clear()
+        except Exception as e:  # the thread must not die silently: the client would only see timeouts
+            log.exception("virtual bus %s stopped on an error", self.port)
+            self.failure = e
+
+    def _advance(self) -> None:
+        """Bring the backend to the wall clock, apply due faults, refresh present registers."""
+        t = self.now()
+        if t > self.backend.now():
+            self.backend.wait_until(t)
+        with self._lock:
+            due = [r for r in self._pending_removals if r.at <= t]
+            self._pending_removals = [r for r in self._pending_removals if r.at > t]
+            raised = [e for e in self._pending_errors if e.at <= t]
+            self._pending_errors = [e for e in self._pending_errors if e.at > t]
+        for removal in due:
+            self._removed.add(removal.servo_id)
+            log.info("servo %d removed from the bus at %.3f s", removal.servo_id, t)
+        for injection in raised:
+            self.servo(injection.servo_id).raise_hardware_error(injection.bit)
+        self._sync_present()
+
+    def _sync_present(self) -> None:
+        state = self.backend.read()
+        for i, servo in enumerate(self.servos):
+            effort = float(state.effort[i])
+            servo.set_present(float(state.position[i]), float(state.velocity[i]), effort, state.time)
+            self._check_overload(servo, effort, state.time)
+
+    def _check_overload(self, servo: VirtualServo, effort: float, t: float) -> None:
+        if not (servo.torque_on and np.isfinite(effort) and abs(effort) >= OVERLOAD_LEVEL * servo.model.stall_torque):
+            self._over_since.pop(servo.id, None)
+            return
+        since = self._over_since.setdefault(servo.id, t)
+        overloaded = servo.get("Hardware_Error_Status") >> HardwareErrorBit.OVERLOAD & 1
+        if t - since >= self.overload_time and not overloaded:
+            servo.raise_hardware_error(HardwareErrorBit.OVERLOAD)
+
+    def _torque_changed(self, servo: VirtualServo, on: bool) -> None:
+        joint = self.arm.joints[self.servos.index(servo)].name
+        t = self.now()
+        if t > self.backend.now():
+            self.backend.wait_until(t)  # the change happens now, not at the last poll
+        if on:
+            self.backend.enable([joint])
+            self._sync_present()
+            servo.set("Goal_Position", servo.get("Present_Position"))
+            self.goals_changed()
+        else:
+            self.backend.disable([joint])
