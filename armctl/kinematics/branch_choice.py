@@ -16,7 +16,8 @@ import math
 import numpy as np
 
 from armctl.kinematics.compiled import kernel
-from armctl.kinematics.scalar_ops import TWO_PI, wrap
+from armctl.kinematics.scalar_ops import wrap
+from armctl.rotation.formulas import TWO_PI
 
 
 @kernel

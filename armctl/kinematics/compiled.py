@@ -8,7 +8,8 @@ compiled cost ~1 µs per sample, for one sample or a million, from one copy of t
 The first use of a kernel in a fresh install compiles it (seconds; all of them, about half a
 minute); later runs load it. numba checks only a kernel's own file for changes, but kernels
 inline kernels from other modules, so the cache lives in a directory named by a hash of every
-kernel module's source (`CACHE_DIR`): any edit or upgrade starts a fresh cache.
+kernel module's source (`CACHE_DIR`; `KERNEL_MODULES`, with `armctl.rotation.formulas`, whose
+functions are compiled as kernels too): any edit or upgrade starts a fresh cache.
 """
 
 from __future__ import annotations
@@ -21,16 +22,20 @@ from pathlib import Path
 
 import numba
 
-KERNEL_MODULES = ("compiled", "scalar_ops", "chain", "branch_choice", "group_ik", "reach", "spherical_ik",
-                  "planar_ik")
+# every module a kernel's source comes from, dotted under armctl/: the kinematics kernels and the
+# formulas they share with numpy code
+KERNEL_MODULES = ("kinematics.compiled", "kinematics.scalar_ops", "kinematics.chain", "kinematics.branch_choice",
+                  "kinematics.group_ik", "kinematics.reach", "kinematics.spherical_ik", "kinematics.planar_ik",
+                  "rotation.formulas")
 
 
 def _cache_dir() -> str:
     """The first writable of: $NUMBA_CACHE_DIR, the package's __pycache__, the user's cache
     directory, the temporary directory — each with kernels-<source hash>; "" if none is."""
-    here = Path(__file__).parent
+    here, package = Path(__file__).parent, Path(__file__).parents[1]
     try:
-        digest = hashlib.sha256(b"".join((here / f"{name}.py").read_bytes() for name in KERNEL_MODULES)).hexdigest()
+        digest = hashlib.sha256(b"".join((package / f"{name.replace('.', '/')}.py").read_bytes()
+                                         for name in KERNEL_MODULES)).hexdigest()
     except OSError:  # no source files to hash (e.g. imported from a zip): compile in every process
         return ""
     user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "armctl"

@@ -3,6 +3,8 @@
 Vectors are (x, y, z); quaternions (w, x, y, z), Hamilton product, rotation q v q*; angles
 [rad]. These are the kernels' building blocks (`armctl.kinematics.group_ik`, `armctl.kinematics.chain`,
 `armctl.kinematics.spherical_ik`, `armctl.kinematics.planar_ik`); the array API for users is `armctl.rotation`.
+The formulas numpy code uses too (the Hamilton product, `wrap`, the chord angle) are written once in
+`armctl.rotation.formulas` and compiled here.
 """
 
 from __future__ import annotations
@@ -10,8 +12,11 @@ from __future__ import annotations
 import math
 
 from armctl.kinematics.compiled import kernel
+from armctl.rotation import formulas
 
-TWO_PI = 2.0 * math.pi
+qmul = kernel(formulas.hamilton)  # Hamilton product a·b of 4-tuples (b applied first)
+wrap = kernel(formulas.wrap)  # an angle [rad] wrapped to (-π, π]
+chord_angle = kernel(formulas.chord_angle)  # angle [rad] between unit vectors from |u - v|², |u + v|²
 
 
 @kernel
@@ -83,12 +88,6 @@ def finite(values):
 
 
 @kernel
-def wrap(angle):
-    """The angle wrapped to (-π, π]."""
-    return math.pi - (math.pi - angle) % TWO_PI
-
-
-@kernel
 def rotate_about(axis, angle, v):
     """v turned by `angle` about the unit `axis` (Rodrigues' formula)."""
     c, s = math.cos(angle), math.sin(angle)
@@ -104,15 +103,6 @@ def angle_about(axis, v, w):
     subproblem 1 on directions): between their parts perpendicular to the axis; 0 where one vanishes."""
     v_perp, w_perp = across(v, axis), across(w, axis)
     return math.atan2(dot(axis, cross(v_perp, w_perp)), dot(v_perp, w_perp))
-
-
-@kernel
-def qmul(a, b):
-    """Hamilton product a b."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
 
 
 @kernel
@@ -195,14 +185,14 @@ def unit4(q):
 
 @kernel
 def quat_angle(q, r):
-    """The angle [rad] in [0, π] of the rotation taking unit q to unit r: 2·atan2(|q - r|, |q + r|)
-    on the nearer side of the double cover, accurate near 0 and π."""
+    """The angle [rad] in [0, π] of the rotation taking unit q to unit r: twice the 4-D angle
+    between q and the nearer of ±r, 4·atan2(|q - r|, |q + r|), accurate near 0 and π."""
     if q[0] * r[0] + q[1] * r[1] + q[2] * r[2] + q[3] * r[3] < 0.0:
         r = (-r[0], -r[1], -r[2], -r[3])
     d = (q[0] - r[0], q[1] - r[1], q[2] - r[2], q[3] - r[3])
     s = (q[0] + r[0], q[1] + r[1], q[2] + r[2], q[3] + r[3])
-    return 4.0 * math.atan2(math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + d[3] * d[3]),
-                            math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + s[3] * s[3]))
+    return 2.0 * chord_angle(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + d[3] * d[3],
+                             s[0] * s[0] + s[1] * s[1] + s[2] * s[2] + s[3] * s[3])
 
 
 @kernel

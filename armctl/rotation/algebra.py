@@ -11,6 +11,7 @@ import numpy as np
 
 from armctl.errors import InputError, QuaternionError, ShapeError
 from armctl.rotation.checks import as_array, as_quaternion, broadcast_shapes, length, unit
+from armctl.rotation.formulas import hamilton
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 IDENTITY.flags.writeable = False  # shared: a caller writing into it would change it for all
@@ -25,14 +26,9 @@ def qmul(a, b) -> np.ndarray:
 
 def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """`qmul` of float arrays (..., 4) whose shapes broadcast, unchecked: for this package's own use."""
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    w = aw * bw - ax * bx - ay * by - az * bz
-    out = np.empty(np.shape(w) + (4,))  # written component by component
-    out[..., 0] = w
-    out[..., 1] = aw * bx + ax * bw + ay * bz - az * by
-    out[..., 2] = aw * by + ay * bw + az * bx - ax * bz
-    out[..., 3] = aw * bz + az * bw + ax * by - ay * bx
+    w, x, y, z = hamilton((a[..., 0], a[..., 1], a[..., 2], a[..., 3]), (b[..., 0], b[..., 1], b[..., 2], b[..., 3]))
+    out = np.empty(np.shape(w) + (4,))
+    out[..., 0], out[..., 1], out[..., 2], out[..., 3] = w, x, y, z
     return out
 
 

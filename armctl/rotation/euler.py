@@ -14,6 +14,7 @@ import numpy as np
 from armctl.errors import GimbalLockWarning, InputError
 from armctl.rotation.algebra import product
 from armctl.rotation.checks import as_array, unit
+from armctl.rotation.formulas import wrap
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _NAMED_SEQUENCES = {"azimuth-elevation-roll": "ZXY"}  # the seed's q_z(azimuth) q_x(elevation) q_y(roll)
@@ -101,10 +102,6 @@ def to_euler(q, seq: str) -> np.ndarray:
     if not symmetric:
         third = -eps * third
         middle = middle - 0.5 * np.pi
-    out = np.stack([_wrap(first), middle, _wrap(third)], axis=-1)
+    out = np.stack([wrap(first), middle, wrap(third)], axis=-1)
     return out[..., ::-1].copy() if extrinsic else out
 
-
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-π, π]."""
-    return np.pi - np.mod(np.pi - angle, 2.0 * np.pi)

@@ -15,13 +15,13 @@ import numpy as np
 
 from armctl.errors import QuaternionError
 from armctl.rotation.checks import SAFE_SQUARES, broadcast_shapes, unit
+from armctl.rotation.formulas import chord_angle
 
 
 def arc(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
     """4-D angle Ω between unit quaternions, 2·atan2(|q0-q1|, |q0+q1|): accurate near 0 and π."""
     diff, summ = q0 - q1, q0 + q1
-    return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", diff, diff)),
-                            np.sqrt(np.einsum("...i,...i->...", summ, summ)))
+    return chord_angle(np.einsum("...i,...i->...", diff, diff), np.einsum("...i,...i->...", summ, summ))
 
 
 BLOCK = 16384

@@ -4,8 +4,11 @@ where the kernels are cached (a directory named by every kernel module's source)
 from __future__ import annotations
 
 import hashlib
+import importlib
+import inspect
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
@@ -89,12 +92,19 @@ def test_a_quaternion_of_any_finite_scale_is_its_rotation(six):
 
 
 def test_the_kernel_cache_is_named_by_every_kernel_module(tmp_path, monkeypatch, capsys):
-    package = Path(compiled.__file__).parent
-    digest = hashlib.sha256(b"".join((package / f"{name}.py").read_bytes()
-                                     for name in compiled.KERNEL_MODULES)).hexdigest()
+    root, package = Path(armctl.__file__).parent, Path(compiled.__file__).parent
+    hashed = [root / f"{name.replace('.', '/')}.py" for name in compiled.KERNEL_MODULES]
+    digest = hashlib.sha256(b"".join(path.read_bytes() for path in hashed)).hexdigest()
     assert Path(compiled.CACHE_DIR).name == f"kernels-{digest[:16]}"
-    kernel_files = {p.stem for p in package.glob("*.py") if "@kernel" in p.read_text()}
+    kernel_files = {f"kinematics.{p.stem}" for p in package.glob("*.py") if "@kernel" in p.read_text()}
     assert kernel_files <= set(compiled.KERNEL_MODULES)  # every module with kernels is hashed
+    # and every module whose functions they compile or call as kernels (scalar_ops compiles the
+    # formulas armctl.rotation shares)
+    sources = {Path(inspect.getfile(value.py_func)) for name in kernel_files
+               for value in vars(importlib.import_module(f"armctl.{name}")).values()
+               if isinstance(value, numba.core.dispatcher.Dispatcher)}
+    assert root / "rotation" / "formulas.py" in sources
+    assert sources <= set(hashed)
     # the first run of an install that needs a kernel says why it pauses; later ones do not
     monkeypatch.setattr(compiled, "CACHE_DIR", str(tmp_path))
     compiled.announce_first_compile("group_ik.solve_arm")
