@@ -7,8 +7,9 @@ is applied first. q and -q are the same rotation.
 
 Owns the algebra (`algebra`), conversions to axis-angle, rotation vectors, two-vector
 rotations and matrices (`conversions`), Euler angles (`euler`), the angle between and
-slerp of rotations (`geodesic`), the blocked geometric slerp they use (`geometric`) and
-input checking (`checks`). Imports only `armctl.errors` (and numpy).
+slerp of rotations (`geodesic`), great arcs in any dimension and the blocked geometric
+slerp (`sphere`, also `armctl.trajectory`'s), the formulas the kernels share (`formulas`)
+and input checking (`checks`). Imports only `armctl.errors` (and numpy).
 """
 
 from armctl.rotation.algebra import (IDENTITY, canonicalize, conj, inv, norm, normalize, qexp, qlog, qmul, qpow,

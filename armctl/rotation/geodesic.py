@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from armctl.errors import InputError
+from armctl.errors import InputError, QuaternionError
 from armctl.rotation.algebra import conj, product, qpow
 from armctl.rotation.checks import as_array, broadcast_shapes, length, unit
-from armctl.rotation.geometric import arc, geometric_slerp
+from armctl.rotation.sphere import arc_angle, geometric_slerp
 
 
 def _near_side(q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
@@ -23,7 +23,7 @@ def angle_between(q0, q1) -> np.ndarray:
     """Angle [rad] in [0, π] of the rotation that takes orientation q0 to q1."""
     q0, q1 = unit(q0, "q0"), unit(q1, "q1")
     broadcast_shapes(("q0", q0.shape[:-1]), ("q1", q1.shape[:-1]))
-    return 2.0 * arc(q0, _near_side(q0, q1))
+    return 2.0 * arc_angle(q0, _near_side(q0, q1))
 
 
 SLERP_FORMS = ("geometric", "local", "local-reverse", "global", "global-reverse")
@@ -53,7 +53,7 @@ def slerp(q0, q1, t, *, shortest: bool = True, form: str = "geometric") -> np.nd
     if not (np.isfinite(low) and np.isfinite(high)):
         raise InputError("t: contains NaN or infinity")
     if form == "geometric":
-        out = geometric_slerp(q0, q1, t, shape, shortest)
+        out = geometric_slerp(q0, q1, t, shape, shortest, refuse=None if shortest else _refuse_opposite)
         # within the shorter arc the result is unit to 3 ulp; beyond it (larger coefficients) not
         return out if shortest and 0.0 <= low and high <= 1.0 else out / length(out)[..., None]
     q0, q1 = unit(q0, "q0"), unit(q1, "q1")
@@ -68,3 +68,10 @@ def slerp(q0, q1, t, *, shortest: bool = True, form: str = "geometric") -> np.nd
     else:
         out = product(qpow(product(q0, conj(q1)), 1.0 - t), q1)
     return out / np.sqrt(np.einsum("...i,...i->...", out, out))[..., None]
+
+
+def _refuse_opposite(omega: np.ndarray, sin: np.ndarray) -> None:
+    """QuaternionError where q1 = -q0 (Ω = π): without the sign flip no great arc is defined."""
+    if (omega == np.pi).any():
+        raise QuaternionError("q0 and q1 are opposite (q1 = -q0): with shortest=False the "
+                              "great arc between them is not defined; use shortest=True")

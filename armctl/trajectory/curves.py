@@ -40,6 +40,8 @@ import numpy as np
 
 from armctl import rotation
 from armctl.errors import InputError, PlanningError
+from armctl.rotation.checks import broadcast_shapes
+from armctl.rotation.sphere import Arcs, arc_angle, geometric_slerp
 
 __all__ = ["BOUNDARIES", "sphere_slerp", "arc_angle", "GreatArcs", "swing_chain", "segment_rotvecs",
            "keyframe_rates", "CumulativeBezier"]
@@ -47,83 +49,62 @@ __all__ = ["BOUNDARIES", "sphere_slerp", "arc_angle", "GreatArcs", "swing_chain"
 BOUNDARIES = ("rest", "mean")  # angular velocity at the first and last keyframe of a smooth curve
 
 
-def arc_angle(p0, p1) -> np.ndarray:
-    """Angle [rad] between unit vectors (..., d) as 2·atan2(|p0 − p1|, |p0 + p1|) (exact near 0 and π)."""
-    diff, total = np.subtract(p0, p1), np.add(p0, p1)
-    return 2.0 * np.arctan2(np.sqrt(np.einsum("...i,...i->...", diff, diff)),
-                            np.sqrt(np.einsum("...i,...i->...", total, total)))
-
-
 def sphere_slerp(p0, p1, t) -> np.ndarray:
     """Geometric slerp sin((1−t)Ω)/sin Ω · p0 + sin(tΩ)/sin Ω · p1 of unit vectors of any dimension.
 
     p0, p1: (..., d) unit vectors; t: scalar or array; result: broadcast of p0, p1 and
     t[..., None]. No sign flip (on S³ canonicalize first for the shorter arc). Antipodal
-    p0 = −p1 has no unique arc: PlanningError.
+    p0 = −p1 has no unique arc: PlanningError. The blocked slerp of `armctl.rotation.sphere`.
     """
     p0, p1 = np.asarray(p0, dtype=float), np.asarray(p1, dtype=float)
-    t = np.asarray(t, dtype=float)[..., None]
-    omega = arc_angle(p0, p1)[..., None]
-    sin_omega = np.sin(omega)
-    if np.any((sin_omega < 1e-12) & (omega > 1.0)):
+    t = np.asarray(t, dtype=float)
+    shape = broadcast_shapes(("p0", p0.shape), ("p1", p1.shape), ("t", t.shape + (1,)))[:-1]
+    return geometric_slerp(p0, p1, t, shape, False, normalize=False, refuse=_refuse_antipodes)
+
+
+def _refuse_antipodes(omega: np.ndarray, sin: np.ndarray) -> None:
+    """PlanningError where sphere_slerp's ends are (within rounding of) antipodal; Ω, sin Ω (m,)."""
+    if np.any((sin < 1e-12) & (omega > 1.0)):
         raise PlanningError("sphere_slerp: the end points are antipodal, so no unique great arc joins them")
-    moving = omega > 0
-    safe = np.where(moving, sin_omega, 1.0)
-    c0 = np.where(moving, np.sin((1.0 - t) * omega) / safe, 1.0 - t)
-    c1 = np.where(moving, np.sin(t * omega) / safe, t)
-    return c0 * p0 + c1 * p1
 
 
 class GreatArcs:
     """Piecewise great arcs on Sⁿ through unit points (n, d), segment k from points[k] to points[k+1].
 
-    Arc ends are kept as (d, n-1) rows so that sampling works on long contiguous rows.
+    Each arc is worked out once (`armctl.rotation.sphere.Arcs`); samples gather theirs.
     """
 
     def __init__(self, points: np.ndarray):
-        self.omega = arc_angle(points[:-1], points[1:])  # (n-1,) [rad]
-        sin_omega = np.sin(self.omega)
-        antipodal = (sin_omega < 1e-9) & (self.omega > 1.0)
-        if np.any(antipodal):
-            k = int(np.flatnonzero(antipodal)[0])
-            raise PlanningError(f"keyframes {k} and {k + 1} are antipodal: no unique great arc joins them; "
-                                "add a keyframe in between")
-        self._start, self._end = np.ascontiguousarray(points[:-1].T), np.ascontiguousarray(points[1:].T)
-        self._still = self.omega == 0
-        self._inv_sin = np.where(self._still, 0.0, 1.0 / np.where(self._still, 1.0, sin_omega))
+        self._arcs = Arcs(points[:-1], points[1:], normalize=False, refuse=_refuse_antipodal_keyframes)
+        self._still = self._arcs.omega == 0
+        self._inv_sin = np.where(self._still, 0.0, 1.0 / self._arcs.sin)
 
-    def _combine(self, segment, c0, c1) -> np.ndarray:
-        """c0 · start + c1 · end of each sample's arc, (..., d)."""
-        shape, segment, c0, c1 = np.shape(segment), np.ravel(segment), np.ravel(c0), np.ravel(c1)
-        out = np.take(self._start, segment, axis=1)
-        out *= c0
-        for row, end in zip(out, self._end):  # row by row: no (d, N) temporary
-            row += np.take(end, segment) * c1
-        return out.T.reshape(shape + (len(out),))
-
-    def _limits(self, segment, c0, c1, still0, still1):
-        if self._still.any():
-            still = self._still[segment]
-            c0, c1 = np.where(still, still0, c0), np.where(still, still1, c1)
-        return c0, c1
+    omega = property(lambda self: self._arcs.omega, doc="(n-1,) the arcs' angles [rad]")
 
     def point(self, segment: np.ndarray, s: np.ndarray) -> np.ndarray:
         """p(s) (..., d) on arc `segment` at arc parameter s in [0, 1]."""
-        shape, segment, s = np.shape(s), np.ravel(segment), np.ravel(s)
-        omega, inv_sin = np.take(self.omega, segment), np.take(self._inv_sin, segment)
-        c1 = np.multiply(s, omega)
-        c0 = np.subtract(omega, c1)  # (1 − s) Ω
-        for c in (c0, c1):
-            np.sin(c, out=c)
-            c *= inv_sin
-        return self._combine(segment, *self._limits(segment, c0, c1, 1.0 - s, s)).reshape(shape + (len(self._start),))
+        shape = np.shape(s)
+        return self._arcs.at(np.ravel(s), np.ravel(segment)).reshape(shape + (self._arcs.dimension,))
 
     def tangent(self, segment: np.ndarray, s: np.ndarray) -> np.ndarray:
         """dp/ds (..., d) on arc `segment` (the limit p1 − p0 on a zero-length arc)."""
-        omega, inv_sin = np.take(self.omega, segment), np.take(self._inv_sin, segment)
+        shape, segment, s = np.shape(s), np.ravel(segment), np.ravel(s)
+        omega, inv_sin = np.take(self._arcs.omega, segment), np.take(self._inv_sin, segment)
         c0 = -omega * np.cos((1.0 - s) * omega) * inv_sin
         c1 = omega * np.cos(s * omega) * inv_sin
-        return self._combine(segment, *self._limits(segment, c0, c1, -1.0, 1.0))
+        if self._still.any():
+            still = self._still[segment]
+            c0, c1 = np.where(still, -1.0, c0), np.where(still, 1.0, c1)
+        return self._arcs.combination(segment, c0, c1).reshape(shape + (self._arcs.dimension,))
+
+
+def _refuse_antipodal_keyframes(omega: np.ndarray, sin: np.ndarray) -> None:
+    """PlanningError naming the first two neighbouring keyframes that are antipodal; Ω, sin Ω (n-1,)."""
+    antipodal = (sin < 1e-9) & (omega > 1.0)
+    if np.any(antipodal):
+        k = int(np.flatnonzero(antipodal)[0])
+        raise PlanningError(f"keyframes {k} and {k + 1} are antipodal: no unique great arc joins them; "
+                            "add a keyframe in between")
 
 
 def swing_chain(directions: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ from armctl import rotation
 from armctl.kinematics import scalar_ops
 from armctl.kinematics.compiled import kernel
 from armctl.rotation import formulas
-from armctl.rotation.geometric import arc
+from armctl.rotation.sphere import arc_angle
 
 
 @kernel
@@ -50,7 +50,7 @@ def test_numpy_and_kernels_share_each_formula_to_the_bit():
     assert np.all((-math.pi < wrapped) & (wrapped <= math.pi))
     # numpy's arctan2 may be a vectorised one rather than libm's: equal to the last bit or next to it
     np.testing.assert_array_max_ulp(chords, formulas.chord_angle(diff_squared, sum_squared), maxulp=1)
-    np.testing.assert_array_max_ulp(chords, arc(a, b), maxulp=1)
+    np.testing.assert_array_max_ulp(chords, arc_angle(a, b), maxulp=1)
 
 
 def test_the_kernels_rotation_angle_is_twice_the_4d_angle_of_the_nearer_sign():

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from strategies import fractions, quaternions, unit_quaternion_sequences, unit_quaternions
 
 from armctl import rotation
-from armctl.rotation import geometric as slerp_kernel
+from armctl.rotation import sphere as slerp_kernel
 from armctl.errors import ArmctlError, GimbalLockWarning, InputError, QuaternionError, ShapeError
 from bench.rotation_speed import reference_error, reference_slerp
 

@@ -50,6 +50,27 @@ def test_sphere_slerp_on_s3_is_the_seed_slerp_without_sign_flip():
     np.testing.assert_allclose(sphere_slerp(q0, q1, t), rotation.slerp(q0, q1, t, shortest=False), atol=1e-14)
 
 
+@pytest.mark.parametrize("shapes", [((4,), (4,), (300,)), ((6, 4), (6, 4), (50, 6)), ((5, 1, 4), (3, 4), (2, 1, 1))],
+                         ids=["one pair, many t", "fewer pairs than t", "pairs broadcast"])
+def test_sphere_slerp_on_s3_is_rotation_slerp_without_sign_flip_on_every_path(shapes):
+    # one machinery (armctl.rotation.sphere): one arc at many t, arcs gathered per row, pairs row by row
+    rng = np.random.default_rng(9)
+    q0, q1, t = unit(rng, shapes[0]), unit(rng, shapes[1]), rng.random(shapes[2])
+    got = sphere_slerp(q0, q1, t)
+    assert got.shape == np.broadcast_shapes(q0.shape, q1.shape, t.shape + (1,))
+    np.testing.assert_allclose(got, rotation.slerp(q0, q1, t, shortest=False), atol=1e-15)
+
+
+@pytest.mark.parametrize("dim", [2, 3, 4, 6])
+def test_great_arcs_sample_the_slerp_of_their_keyframes(dim):
+    rng = np.random.default_rng(dim)
+    points = unit(rng, (7, dim))
+    points[4] = points[3]  # a zero-length arc
+    segment, s = rng.integers(0, 6, size=300), rng.random(300)
+    np.testing.assert_allclose(GreatArcs(points).point(segment, s),
+                               sphere_slerp(points[segment], points[segment + 1], s), rtol=0, atol=5e-16)
+
+
 def test_sphere_slerp_of_equal_points_and_of_antipodes():
     p = np.array([0.0, 0.6, 0.8])
     np.testing.assert_allclose(sphere_slerp(p, p, 0.3), p, rtol=0, atol=2e-16)
