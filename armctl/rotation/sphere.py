@@ -4,9 +4,10 @@ Points are rows (..., d), d ≥ 2: quaternions on S³ for `armctl.rotation.slerp
 on S² and points of Sⁿ for `armctl.trajectory.curves`. The slerp
 sin((1-t)Ω)/sin Ω · p0 + sin(tΩ)/sin Ω · p1 takes Ω from chord lengths where p0 and p1 are
 close (or nearly opposite), so it keeps full precision near 0 and π. As many pairs as t run
-in blocks of rows small enough to stay in cache, every temporary preallocated; fewer pairs
-than t (a segment at many t, keyframe arcs sampled by index) go through `Arcs`, which works
-out each arc's Ω, sin Ω, cos Ω and end lengths once, so a sample pays only its t-dependent part."""
+in blocks of rows small enough to stay in cache, every temporary preallocated. With fewer
+pairs than t (a segment at many t; keyframe arcs sampled by index, `Arcs`) each arc's Ω,
+sin Ω, cos Ω and end lengths are worked out once, and a sample pays only its t-dependent part.
+"""
 
 from __future__ import annotations
 
@@ -53,26 +54,11 @@ class Arcs:
     sin = property(lambda self: self.table[3], doc="(m,) sin Ω (at least 1e-300, so it divides)")
     dimension = property(lambda self: len(self._start), doc="d, the ends' length")
 
-    def at(self, t: np.ndarray, index: np.ndarray | None = None) -> np.ndarray:
-        """Points (n, d) at t (n,) along the arcs `index` (n,) (None: all on the only arc).
-
-        Gathered points are the transpose of a (d, n) array: no copy is made to reorder them.
-        """
+    def at(self, t: np.ndarray, index: np.ndarray) -> np.ndarray:
+        """Points (n, d) at t (n,) along the arcs `index` (n,), as the transpose of a (d, n) array."""
         with np.errstate(**_QUIET):
-            if index is not None:
-                c0, c1 = _coefficients(t, np.take(self.table, index, axis=1), np.empty((3, len(index))))
-                return self.combination(index, c0, c1)
-            # one arc: in blocks, each one matrix product (m, 2) (2, d) of the coefficients and the two ends
-            size = t.size
-            block = max(1, min(size, BLOCK))
-            out, work = np.empty((size, self.dimension)), np.empty((3, block))
-            ends = np.concatenate([self._start.T, self._end.T])
-            for first in range(0, size, block):
-                rows = slice(first, min(first + block, size))
-                m = rows.stop - first
-                _coefficients(t[rows], self.table, work[:, :m])
-                np.matmul(work[:2, :m].T, ends, out=out[rows])
-        return out
+            c0, c1 = _coefficients(t, np.take(self.table, index, axis=1), np.empty((3, len(index))))
+        return self.combination(index, c0, c1)
 
     def combination(self, index: np.ndarray, c0: np.ndarray, c1: np.ndarray) -> np.ndarray:
         """c0 · start + c1 · end (n, d) of the arcs `index` (n,), coefficients c0, c1 (n,) (a transpose, as `at`)."""
@@ -91,22 +77,34 @@ def geometric_slerp(q0: np.ndarray, q1: np.ndarray, t: np.ndarray, shape: tuple[
     pairs = broadcast_shapes(("q0", q0.shape[:-1]), ("q1", q1.shape[:-1]))
     size, count, d = math.prod(shape), math.prod(pairs), q0.shape[-1]
     flat_t = t if t.ndim == 0 else np.broadcast_to(t, shape).reshape(-1)  # 0-d t broadcasts itself
-    if count < size:  # fewer pairs than t (a segment sampled at many t): each arc once, gathered per row
+    if 1 < count < size:  # fewer pairs than t: each arc once, gathered for its rows
         arcs = Arcs(_rows(q0, pairs, d), _rows(q1, pairs, d), shortest=shortest, normalize=normalize, refuse=refuse)
-        index = None if count == 1 else np.broadcast_to(np.arange(count).reshape(pairs), shape).reshape(-1)
+        index = np.broadcast_to(np.arange(count).reshape(pairs), shape).reshape(-1)
         return arcs.at(flat_t, index).reshape(shape + (d,))
-    a, b = _rows(q0, shape, d), _rows(q1, shape, d)
     out = np.empty((size, d))
     block = max(1, min(size, BLOCK))
     work, work_d = np.empty((8, block)), np.empty((block, d))
+    ends = None
     with np.errstate(**_QUIET):
+        if count < size:  # one arc at many t: worked out once, then a block is one product (m, 2) (2, d)
+            arcs = np.empty((5, 1))
+            ends = np.concatenate(_arcs(q0.reshape(1, d), q1.reshape(1, d), shortest, normalize, arcs, work_d[:1]))
+            if refuse is not None:
+                refuse(arcs[4], arcs[3])
+        else:
+            a, b = _rows(q0, shape, d), _rows(q1, shape, d)
         for first in range(0, size, block):
             rows = slice(first, min(first + block, size))
             m = rows.stop - first
+            t_rows = flat_t if t.ndim == 0 else flat_t[rows]
+            if ends is not None:
+                _coefficients(t_rows, arcs, work[5:, :m])
+                np.matmul(work[5:7, :m].T, ends, out=out[rows])
+                continue
             ra, rb = _arcs(a[rows], b[rows], shortest, normalize, work[:5, :m], work_d[:m])
             if refuse is not None:
                 refuse(work[4, :m], work[3, :m])
-            c0, c1 = _coefficients(flat_t if t.ndim == 0 else flat_t[rows], work[:5, :m], work[5:, :m])
+            c0, c1 = _coefficients(t_rows, work[:5, :m], work[5:, :m])
             np.multiply(ra, c0[:, None], out=out[rows])
             out[rows] += np.multiply(rb, c1[:, None], out=work_d[:m])
     return out.reshape(shape + (d,))
