@@ -155,11 +155,11 @@ def _arcs(a: np.ndarray, b: np.ndarray, shortest: bool, normalize: bool, arcs: n
         np.copysign(n1, cos, out=n1)
         np.abs(cos, out=cos)
         np.minimum(cos, 1.0, out=cos)
-        close = np.flatnonzero(cos > _CLOSE)
+        close = (cos > _CLOSE).nonzero()[0]
     else:
-        np.clip(cos, -1.0, 1.0, out=cos)
+        np.minimum(np.maximum(cos, -1.0, out=cos), 1.0, out=cos)  # np.clip's wrapper costs more than both
         np.abs(cos, out=omega)
-        close = np.flatnonzero(omega > _CLOSE)
+        close = (omega > _CLOSE).nonzero()[0]
     np.multiply(cos, cos, out=sin)
     np.subtract(1.0, sin, out=sin)
     np.sqrt(sin, out=sin)

@@ -64,7 +64,7 @@ def sphere_slerp(p0, p1, t) -> np.ndarray:
 
 def _refuse_antipodes(omega: np.ndarray, sin: np.ndarray) -> None:
     """PlanningError where sphere_slerp's ends are (within rounding of) antipodal; Ω, sin Ω (m,)."""
-    if np.any((sin < 1e-12) & (omega > 1.0)):
+    if ((sin < 1e-12) & (omega > 1.0)).any():
         raise PlanningError("sphere_slerp: the end points are antipodal, so no unique great arc joins them")
 
 
@@ -76,8 +76,6 @@ class GreatArcs:
 
     def __init__(self, points: np.ndarray):
         self._arcs = Arcs(points[:-1], points[1:], normalize=False, refuse=_refuse_antipodal_keyframes)
-        self._still = self._arcs.omega == 0
-        self._inv_sin = np.where(self._still, 0.0, 1.0 / self._arcs.sin)
 
     omega = property(lambda self: self._arcs.omega, doc="(n-1,) the arcs' angles [rad]")
 
@@ -89,11 +87,11 @@ class GreatArcs:
     def tangent(self, segment: np.ndarray, s: np.ndarray) -> np.ndarray:
         """dp/ds (..., d) on arc `segment` (the limit p1 − p0 on a zero-length arc)."""
         shape, segment, s = np.shape(s), np.ravel(segment), np.ravel(s)
-        omega, inv_sin = np.take(self._arcs.omega, segment), np.take(self._inv_sin, segment)
-        c0 = -omega * np.cos((1.0 - s) * omega) * inv_sin
-        c1 = omega * np.cos(s * omega) * inv_sin
-        if self._still.any():
-            still = self._still[segment]
+        omega, sin = np.take(self._arcs.omega, segment), np.take(self._arcs.sin, segment)
+        c0 = -omega * np.cos((1.0 - s) * omega) / sin
+        c1 = omega * np.cos(s * omega) / sin
+        if (self._arcs.omega == 0).any():  # where Ω = 0 (sin Ω taken as 1e-300) those are 0: the limit instead
+            still = omega == 0
             c0, c1 = np.where(still, -1.0, c0), np.where(still, 1.0, c1)
         return self._arcs.combination(segment, c0, c1).reshape(shape + (self._arcs.dimension,))
 
@@ -101,8 +99,8 @@ class GreatArcs:
 def _refuse_antipodal_keyframes(omega: np.ndarray, sin: np.ndarray) -> None:
     """PlanningError naming the first two neighbouring keyframes that are antipodal; Ω, sin Ω (n-1,)."""
     antipodal = (sin < 1e-9) & (omega > 1.0)
-    if np.any(antipodal):
-        k = int(np.flatnonzero(antipodal)[0])
+    if antipodal.any():
+        k = int(antipodal.nonzero()[0][0])
         raise PlanningError(f"keyframes {k} and {k + 1} are antipodal: no unique great arc joins them; "
                             "add a keyframe in between")
 
