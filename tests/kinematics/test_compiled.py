@@ -12,6 +12,7 @@ import numba
 import numpy as np
 import pytest
 
+import armctl
 from armctl import rotation
 from armctl.kinematics import compiled
 from armctl.kinematics.chain import chain_rotation
