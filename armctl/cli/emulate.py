@@ -15,7 +15,7 @@ import sys
 import threading
 from pathlib import Path
 
-from armctl.dynamixel.table import HARDWARE_ERROR_BITS
+from armctl.dynamixel.registers import HARDWARE_ERROR_BITS
 from armctl.errors import ArmctlError, ConfigError
 
 NAME = "emulate"

@@ -1,6 +1,6 @@
 """Servo units: joint angles [rad] <-> position ticks, and the size of one LSB of the other registers.
 
-Convention (DESIGN.md): joint angle 0 sits at the servo's centre tick (resolution / 2,
+Convention (docs/arm-files.md, `offset` and `direction`): joint angle 0 sits at the servo's centre tick (resolution / 2,
 2048 of 4096) plus the joint's `offset`; `direction` -1 mirrors the joint's sense. The
 offset is measured in the servo's own sense:
 

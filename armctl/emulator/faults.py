@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from armctl.dynamixel.table import HARDWARE_ERROR_BITS
+from armctl.dynamixel.registers import HARDWARE_ERROR_BITS
 
 
 @dataclass(frozen=True)

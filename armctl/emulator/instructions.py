@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from armctl.dynamixel.codec import (
     BROADCAST_ID, ErrorCode, FastReadPart, Instruction, Packet, fast_read_chunks, fast_read_length, status_packet,
 )
-from armctl.dynamixel.table import StatusReturnLevel
+from armctl.dynamixel.registers import StatusReturnLevel
 
 if TYPE_CHECKING:
     from armctl.emulator.server import BusServer

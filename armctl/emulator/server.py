@@ -30,7 +30,8 @@ import numpy as np
 from armctl.config.arm import ArmSpec
 from armctl.errors import HardwareError
 from armctl.hardware.backend import Backend
-from armctl.dynamixel.table import HardwareErrorBit, model_named
+from armctl.dynamixel.table import model_named
+from armctl.dynamixel.registers import HardwareErrorBit
 from armctl.dynamixel.codec import PacketReader
 from armctl.emulator.faults import ErrorInjection, Faults, ServoRemoval
 from armctl.emulator.instructions import InstructionHandler

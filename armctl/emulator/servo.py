@@ -16,7 +16,8 @@ import logging
 import math
 
 from armctl.dynamixel.codec import ALERT, ErrorCode
-from armctl.dynamixel.table import DYNAMIC_LIMITS, EEPROM_END, OperatingMode, Register, ServoModel
+from armctl.dynamixel.table import DYNAMIC_LIMITS, ServoModel
+from armctl.dynamixel.registers import EEPROM_END, OperatingMode, Register
 from armctl.dynamixel.units import (
     REALTIME_TICK_UNIT,
     RETURN_DELAY_UNIT,

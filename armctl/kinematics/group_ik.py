@@ -243,7 +243,7 @@ def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous
     kinds[g]: 0 (not given: its joints keep `previous`), ORIENTATION (targets[g] (M, N, 4)
     rotations) or DIRECTION (S2: [..., :3] directions). Targets are in the group's parent link
     frame, or with `world` in the world frame, turned into it here, in place (the parent link's
-    orientation comes from the groups before, sample by sample: the seed's local relative
+    orientation comes from the groups before, sample by sample: the source paper's local relative
     rotation q_parent⁻¹ q). M paths
     of N samples continue from previous (M, n); see `solve_group`.
     """

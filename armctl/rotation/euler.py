@@ -1,8 +1,8 @@
 """Euler angles (..., 3) [rad] to and from quaternions, in scipy's naming of the 24 sequences.
 
 Upper case = intrinsic (about the moving body axes), lower case = extrinsic (fixed axes),
-plus the seed's "azimuth-elevation-roll" (q_z(azimuth) q_x(elevation) q_y(roll)). At
-gimbal lock `to_euler` warns with a GimbalLockWarning and sets the third angle to 0.
+plus the source paper's "azimuth-elevation-roll", q_z(azimuth) q_x(elevation) q_y(roll)
+(docs/references.md). At gimbal lock `to_euler` warns with a GimbalLockWarning and sets the third angle to 0.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from armctl.rotation.checks import as_array, unit
 from armctl.rotation.formulas import wrap
 
 _AXES = {"x": 0, "y": 1, "z": 2}
-_NAMED_SEQUENCES = {"azimuth-elevation-roll": "ZXY"}  # the seed's q_z(azimuth) q_x(elevation) q_y(roll)
+_NAMED_SEQUENCES = {"azimuth-elevation-roll": "ZXY"}  # the source paper's q_z(azimuth) q_x(elevation) q_y(roll)
 EULER_SEQUENCES = tuple(
     s for case in (str.upper, str.lower)
     for s in (case(a + b + c) for a in "xyz" for b in "xyz" for c in "xyz")

@@ -35,7 +35,7 @@ def slerp(q0, q1, t, *, shortest: bool = True, form: str = "geometric") -> np.nd
     q0, q1: (..., 4), normalised first; t: scalar or array. The result has the broadcast
     shape of q0[..., :], q1 and t[..., None]. With `shortest` (default) q1 is negated when
     the 4-D dot product is negative, so the path is the shorter great arc (≤ 180° in 3-D).
-    `form` picks one of the seed's equal expressions (they agree to rounding):
+    `form` picks one of the source paper's equal expressions (docs/references.md) (they agree to rounding):
 
     - "geometric": sin((1-t)Ω)/sin Ω · q0 + sin(tΩ)/sin Ω · q1, Ω the 4-D angle
       (Ω from chord lengths where q0 and q1 are close, so it keeps full precision near

@@ -18,6 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from armctl.errors import InputError, PlanningError
+from armctl.trajectory.paths import INTERPOLATIONS
 from armctl.trajectory.timing import check_easing, scale_segments
 
 
@@ -38,8 +39,9 @@ class AnglePath:
                              f"{self.times.shape} and {self.angles.shape}")
         if not np.all(np.diff(self.times) > 0):
             raise InputError("times: keyframe times must increase strictly")
-        if interpolation not in ("slerp", "c1", "c2"):
-            raise InputError(f"interpolation must be 'slerp', 'c1' or 'c2'; got {interpolation!r}")
+        if interpolation not in INTERPOLATIONS:
+            *first, last = map(repr, INTERPOLATIONS)
+            raise InputError(f"interpolation must be {', '.join(first)} or {last}; got {interpolation!r}")
         segments = len(self.times) - 1
         self.easings = (easing,) * segments if isinstance(easing, str) else tuple(easing)
         if len(self.easings) != segments:

@@ -4,7 +4,7 @@ A segment of duration h maps time t to τ = (t - t0) / h and then to the path pa
 s(τ) in [0, 1] (s(0) = 0, s(1) = 1). The chain rule gives ds/dt = s'(τ) / h and
 d²s/dt² = s''(τ) / h².
 
-- "linear": s = τ, constant speed along the segment (the seed's slerp).
+- "linear": s = τ, constant speed along the segment (Shoemake's slerp).
 - "minimum-jerk": s = 10τ³ − 15τ⁴ + 6τ⁵, the quintic of Flash & Hogan (1985), "The
   coordination of arm movements", J. Neurosci. 5(7): the only quintic with zero velocity
   and acceleration at both ends, so a joint group comes to rest at every waypoint.

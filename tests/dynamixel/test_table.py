@@ -11,16 +11,8 @@ import numpy as np
 import pytest
 
 from armctl.dynamixel import units
-from armctl.dynamixel.table import (
-    COMMON_REGISTERS,
-    HARDWARE_ERROR_BITS,
-    MODELS_BY_NAME,
-    Block,
-    HardwareErrorBit,
-    OperatingMode,
-    StatusReturnLevel,
-    decode_hardware_error,
-)
+from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME
+from armctl.dynamixel.registers import HARDWARE_ERROR_BITS, Block, HardwareErrorBit, OperatingMode, StatusReturnLevel, decode_hardware_error
 
 XM, XL = MODELS_BY_NAME["XM430-W350"], MODELS_BY_NAME["XL430-W250"]
 

@@ -314,3 +314,15 @@ def test_exclusive_port_refuses_a_second_opener(bus):
     first.closePort()
     second = open_port(bus.name)  # free again after close
     second.closePort()
+
+
+def test_where_no_descriptor_can_be_waited_on_the_port_polls_as_the_sdk_does(bus, monkeypatch):
+    """The fallback the non-POSIX platforms take (pyserial's own read and write), run here on a pty."""
+    from armctl.hardware.dynamixel import sdk_fixes
+
+    monkeypatch.setattr(sdk_fixes, "POSIX", False)
+    port = open_port(bus.name)
+    assert port.ser.exclusive is None  # no lock asked where pyserial has none
+    model, result, error = exchange(bus, port, PING, PING_STATUS, lambda: PacketHandler().ping(port, 1))
+    assert (model, result, error) == (1030, COMM_SUCCESS, 0)
+    port.closePort()

@@ -29,16 +29,8 @@ from armctl.config.arm import ArmSpec, JointSpec
 from armctl.errors import HardwareError, InputError
 from armctl.hardware.backend import BackendBase, JointState
 from armctl.hardware.dynamixel.bus import DynamixelBus, check_latency_timer
-from armctl.dynamixel.table import (
-    COMMON_REGISTERS,
-    MODELS_BY_NAME,
-    MODELS_BY_NUMBER,
-    Block,
-    OperatingMode,
-    Register,
-    ServoModel,
-    decode_hardware_error,
-)
+from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, MODELS_BY_NUMBER, ServoModel
+from armctl.dynamixel.registers import Block, OperatingMode, Register, decode_hardware_error
 from armctl.dynamixel.units import (
     PROFILE_ACCELERATION_UNIT,
     RETURN_DELAY_UNIT,

@@ -23,7 +23,8 @@ from dynamixel_sdk.robotis_def import COMM_RX_CORRUPT, COMM_SUCCESS
 
 from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
-from armctl.dynamixel.table import COMMON_REGISTERS, Block, Register, ServoModel
+from armctl.dynamixel.table import COMMON_REGISTERS, ServoModel
+from armctl.dynamixel.registers import Block, Register
 from armctl.errors import HardwareError, InputError, ServoError
 from armctl.hardware.dynamixel.messages import (
     describe_hardware_error,

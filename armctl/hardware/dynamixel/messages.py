@@ -21,7 +21,7 @@ from dynamixel_sdk.robotis_def import (
 )
 
 from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
-from armctl.dynamixel.table import decode_hardware_error
+from armctl.dynamixel.registers import decode_hardware_error
 from armctl.hardware.dynamixel.sdk_fixes import PacketHandler
 
 _RESULT_HINTS = {

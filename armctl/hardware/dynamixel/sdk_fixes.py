@@ -61,6 +61,7 @@ from armctl.dynamixel.codec import (
     stuff,
 )
 
+POSIX = os.name == "posix"  # a serial port is a file descriptor select() can wait on
 POLL_WAIT = 0.0005  # [s] longest wait for a byte in one readPort call
 
 
@@ -194,14 +195,16 @@ class ExclusivePortHandler(PortHandler):
 
     A second process opening the same port gets ``serial.SerialException`` from `openPort`
     instead of interleaving its packets with ours. The port is opened with ``timeout=0`` as
-    the SDK expects (it polls).
+    the SDK expects (it polls). On POSIX systems reads wait in select() on the port's file
+    descriptor; elsewhere (Windows: no descriptor to wait on, and no exclusive lock) pyserial
+    and the SDK's own polling are used.
     """
 
     def setupPort(self, cflag_baud):  # noqa: N802
         if self.is_open:
             self.closePort()
         self.ser = serial.Serial(port=self.port_name, baudrate=self.baudrate,
-                                 bytesize=serial.EIGHTBITS, timeout=0, exclusive=True)
+                                 bytesize=serial.EIGHTBITS, timeout=0, exclusive=True if POSIX else None)
         self.is_open = True
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
@@ -217,6 +220,8 @@ class ExclusivePortHandler(PortHandler):
         """
         if length <= 0:
             return b""
+        if not POSIX:
+            return super().readPort(length)
         fd = self.ser.fd
         for wait in (0.0, POLL_WAIT):  # a tty in raw mode with VMIN 0 reads b"" when empty
             if wait and not select.select([fd], [], [], wait)[0]:
@@ -232,6 +237,8 @@ class ExclusivePortHandler(PortHandler):
     def writePort(self, packet):  # noqa: N802
         """Write the whole packet to the descriptor (pyserial's write adds a select per call)."""
         data = bytes(packet)
+        if not POSIX:
+            return self.ser.write(data)
         fd, written = self.ser.fd, 0
         while written < len(data):
             try:
