@@ -94,6 +94,9 @@ class BackendBase(ABC):
         self.joint_names: tuple[str, ...] = arm.joint_names
         limits = arm.limits
         self.lower, self.upper = limits[:, 0].copy(), limits[:, 1].copy()  # [rad]
+        # the bounds a command is checked against, as floats: a loop over a few floats is
+        # several times faster than numpy on arrays this small, and this runs every cycle
+        self._bounds = tuple(zip((self.lower - LIMIT_SLACK).tolist(), (self.upper + LIMIT_SLACK).tolist()))
 
     # -- what each backend implements ------------------------------------------------------
 
@@ -172,7 +175,11 @@ class BackendBase(ABC):
 
     def wait_until(self, t: float) -> None:
         """Return when the backend clock reaches `t` [s] (at once if it has)."""
-        if not (isinstance(t, (int, float, np.floating, np.integer)) and math.isfinite(t)):
+        try:
+            finite = math.isfinite(t)
+        except TypeError:
+            finite = False
+        if not finite:
             raise InputError(f"wait_until: expected a finite time [s], got {t!r}")
         self.require_connected()
         self._wait_until(float(t))
@@ -213,9 +220,9 @@ class BackendBase(ABC):
         if angles.shape != (n,):
             raise ShapeError(f"{what}: expected shape ({n},) for the joints {', '.join(self.joint_names)}, "
                              f"got {angles.shape}")
-        inside = (angles >= self.lower - LIMIT_SLACK) & (angles <= self.upper + LIMIT_SLACK)  # False for NaN
-        if not inside.all():
-            i = int(np.argmin(inside))
+        values = angles.tolist()
+        if not all(low <= value <= high for value, (low, high) in zip(values, self._bounds)):  # False for NaN
+            i = next(i for i, (value, (low, high)) in enumerate(zip(values, self._bounds)) if not low <= value <= high)
             limit = (float(self.lower[i]), float(self.upper[i]))
             raise JointLimitError(f"{what}: joint {self.joint_names[i]} at {float(angles[i])!r} rad is outside its "
                                   f"limits [{limit[0]:g}, {limit[1]:g}] rad; nothing was moved",
