@@ -152,6 +152,16 @@ def test_no_module_changes_interpreter_wide_settings(name):
     assert not calls & INTERPRETER_WIDE
 
 
+def test_pip_install_ships_every_subpackage():
+    """pyproject.toml lists the packages by hand (configs/ and sim/ are mapped into the package):
+    a subpackage missing there is missing from every non-editable install."""
+    import tomllib
+
+    listed = set(tomllib.loads((PACKAGE.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    on_disk = {name for name, path in MODULES.items() if path.name == "__init__.py"}
+    assert on_disk <= listed, sorted(on_disk - listed)
+
+
 def test_config_does_not_import_hardware():
     config = {m for m in MODULES if part(m) == "config"}
     assert not any(part(t) == "hardware" for m in config for t in GRAPH[m])
