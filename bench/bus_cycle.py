@@ -44,6 +44,7 @@ PRESETS = ("armctl-4", "armctl-6")
 BAUDS = (57_600, 1_000_000, 4_000_000)
 BITS_PER_BYTE = 10  # start + 8 data + stop
 CYCLES = 2000  # live cycles per measurement
+QUICK_CYCLES, QUICK_REPEATS = 150, 3  # --quick: a smoke run
 REPLAY_CYCLES = 100  # replayed cycles per block (short: a quiet moment is enough)
 REPEATS = 40  # replayed blocks per cycle function (best of)
 WARMUP = 100
@@ -180,8 +181,8 @@ def _goals(arm, cycle: int) -> np.ndarray:
     return np.clip(0.3 * np.sin(0.01 * cycle + np.arange(len(arm.joints))), lower, upper)
 
 
-def run_cycles(cycle, meter: Meter, arm) -> dict:
-    """Time `cycle(goal)` CYCLES times; per-cycle medians [us] and mean bytes.
+def run_cycles(cycle, meter: Meter, arm, count: int = CYCLES) -> dict:
+    """Time `cycle(goal)` `count` times; per-cycle medians [us] and mean bytes.
 
     Python overhead = the client thread's CPU time in the cycle minus that of idle reads;
     waiting = wall time minus Python overhead (the emulator's work and the pty).
@@ -190,7 +191,7 @@ def run_cycles(cycle, meter: Meter, arm) -> dict:
         cycle(_goals(arm, i))
     walls, overheads, sizes = [], [], []
     meter.reset()
-    for i in range(CYCLES):
+    for i in range(count):
         goal = _goals(arm, i)
         idle, moved = meter.idle_cpu, meter.sent + meter.received
         start, cpu = time.perf_counter(), time.thread_time()
@@ -206,9 +207,9 @@ def run_cycles(cycle, meter: Meter, arm) -> dict:
         "python_overhead_p90_us": round(float(np.percentile(overheads, 90)) * 1e6, 1),
         "bytes_median": statistics.median(sizes),
         "cycles_above_median_bytes": sum(size > statistics.median(sizes) for size in sizes),
-        "bytes_per_cycle": (meter.sent + meter.received) / CYCLES,
-        "bytes_sent": meter.sent / CYCLES,
-        "bytes_received": meter.received / CYCLES,
+        "bytes_per_cycle": (meter.sent + meter.received) / count,
+        "bytes_sent": meter.sent / count,
+        "bytes_received": meter.received / count,
     }
 
 
@@ -251,15 +252,15 @@ def sdk_rig(arm, port_name: str, fast: bool, stack: ExitStack):
     return cycle, port, read, None
 
 
-def measure(preset: str, arm, fast: bool) -> dict:
+def measure(preset: str, arm, fast: bool, cycles: int = CYCLES, repeats: int = REPEATS) -> dict:
     """Live cycles of armctl and the bare SDK on one emulated bus, then both replayed."""
     process, port_name = emulate(preset)
-    live, cycles = {}, {}
+    live, replayable = {}, {}
     try:
         with ExitStack() as stack:
             for name, rig in (("armctl", armctl_rig), ("sdk_peer", sdk_rig)):
                 cycle, port, read, backend = rig(arm, port_name, fast, stack)
-                live[name] = run_cycles(cycle, Meter(port), arm)
+                live[name] = run_cycles(cycle, Meter(port), arm, cycles)
                 if backend is None:
                     live[name]["failed_reads"] = sum(result != 0 for result in cycle.results)
                 else:
@@ -273,8 +274,8 @@ def measure(preset: str, arm, fast: bool) -> dict:
                     retries = backend.stats.retries
                     replay.record(read, lambda result: backend.stats.retries == retries)
                 replay.start()
-                cycles[name] = cycle
-            for name, value in replayed_us(cycles, arm).items():
+                replayable[name] = cycle
+            for name, value in replayed_us(replayable, arm, repeats).items():
                 live[name]["replayed_us"] = value
     finally:
         process.terminate()
@@ -293,13 +294,15 @@ def emulate(preset: str):
     return process, port
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    quick = "--quick" in (argv or [])
+    cycles, repeats = (QUICK_CYCLES, QUICK_REPEATS) if quick else (CYCLES, REPEATS)
     rows = []
     for preset in PRESETS:
         arm = load_arm(find_arm(preset))
         n = len(arm.joints)
         for fast in (True, False):
-            measured = measure(preset, arm, fast)
+            measured = measure(preset, arm, fast, cycles, repeats)
             ours, peer = measured["armctl"], measured["sdk_peer"]
             minimum = minimum_bytes(n, PRESENT.size, fast)
             textbook = minimum_bytes(n, POSITION.size, fast)
@@ -318,7 +321,7 @@ def main() -> int:
                 "meets_target": n < 6 or ours["replayed_us"] <= TARGET_OVERHEAD_US,
             })
     report = {
-        "benchmark": "bus_cycle", "cycles": CYCLES, "target_overhead_us_6_servos": TARGET_OVERHEAD_US,
+        "benchmark": "bus_cycle", "cycles": cycles, "target_overhead_us_6_servos": TARGET_OVERHEAD_US,
         "python": platform.python_version(), "machine": platform.machine(), "rows": rows,
     }
     RESULTS.parent.mkdir(exist_ok=True)
