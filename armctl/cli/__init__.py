@@ -13,7 +13,7 @@ import sys
 
 from armctl import __version__
 
-COMMANDS = ("run", "plan", "check", "scan", "emulate")
+COMMANDS = ("run", "plan", "check", "scan", "emulate", "compile")
 
 
 def _command_modules():

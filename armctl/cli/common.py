@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import functools
 import logging
 import sys
 from pathlib import Path
 
-from armctl.kinematics.compiled import announce_first_compile
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import WaypointFile, load_waypoints
 from armctl.resources import data_dir
 from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError
+from armctl.kinematics.compiled import compile_notice
 
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
 DEMO_SUFFIX = ".yaml"
@@ -40,23 +41,19 @@ def load_job(waypoints: str, arm_override: str | None):
     if arm_name is None:
         raise ConfigError(ConfigProblem(str(job.path), None, "arm",
                                         "the file names no arm; add `arm: <file or preset>` or pass --arm"))
-    spec = load_arm(find_arm(arm_name))
-    announce_first_compile(*_kernels_for(job, spec))  # planning is next: say why a first run pauses
-    return job, spec
+    return job, load_arm(find_arm(arm_name))
 
 
-def _kernels_for(job: WaypointFile, spec) -> tuple[str, ...]:
-    """The compiled kernels planning `job` on the arm `spec` runs (see `armctl.kinematics.compiled`)."""
-    kernels = ("group_ik.solve_arm", "chain._poses")
-    if any(waypoint.tool for waypoint in job.waypoints):
-        from armctl.kinematics.arm import Arm
-        from armctl.kinematics.position_ik import position_layout
+def says_when_compiling(command):
+    """A command's `run` that says on stderr when it has to compile the kinematics kernels, and
+    how long that took (a first job after an install that could not compile them ahead)."""
 
-        try:
-            kernels += (f"{position_layout(Arm(spec)).kind}_ik.solve_points",)
-        except ArmctlError:  # no position IK for this arm: planning says so
-            pass
-    return kernels
+    @functools.wraps(command)
+    def run(args) -> int:
+        with compile_notice(lambda line: print(f"armctl: {line}", file=sys.stderr, flush=True)):
+            return command(args)
+
+    return run
 
 
 def setup_logging(verbose: bool = False) -> None:

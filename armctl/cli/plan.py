@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from armctl.cli.common import EXIT_BAD_INPUT, EXIT_OK, load_job, report, setup_logging
+from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, load_job, report, setup_logging
 from armctl.errors import ArmctlError
 
 NAME = "plan"
@@ -95,6 +95,7 @@ def write_plot(result, path: str) -> None:
     plt.close(fig)
 
 
+@says_when_compiling
 def run(args) -> int:
     setup_logging(args.verbose)
     try:

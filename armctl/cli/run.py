@@ -8,7 +8,7 @@ import sys
 
 import numpy as np
 
-from armctl.cli.common import EXIT_FAULT, EXIT_OK, load_job, report, setup_logging
+from armctl.cli.common import says_when_compiling, EXIT_FAULT, EXIT_OK, load_job, report, setup_logging
 from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.table import model_named
 from armctl.errors import ArmctlError, HardwareError
@@ -80,6 +80,7 @@ def _apply_faults(backend, faults) -> None:
             backend.block_joint(joint, math.radians(values[0]), math.radians(values[1]))
 
 
+@says_when_compiling
 def run(args) -> int:
     from armctl.control.loop import SafetyLimits
     from armctl.control.loop import run as execute

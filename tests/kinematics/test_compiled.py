@@ -1,11 +1,14 @@
 """The compiled solver's own paths: world-frame direction targets, targets it cannot use, and
-where the kernels are cached (a directory named by every kernel module's source)."""
+where the kernels are cached (a directory named by every kernel module's source), and the
+notice a job gives when it has to compile them."""
 
 from __future__ import annotations
 
 import hashlib
 import importlib
 import inspect
+import platform
+import re
 from pathlib import Path
 
 import numba
@@ -91,11 +94,12 @@ def test_a_quaternion_of_any_finite_scale_is_its_rotation(six):
         np.testing.assert_allclose(six.ik({"shoulder": q * scale}).angles, expected, atol=1e-15)
 
 
-def test_the_kernel_cache_is_named_by_every_kernel_module(tmp_path, monkeypatch, capsys):
+def test_the_kernel_cache_is_named_by_every_kernel_module_and_the_versions():
     root, package = Path(armctl.__file__).parent, Path(compiled.__file__).parent
     hashed = [root / f"{name.replace('.', '/')}.py" for name in compiled.KERNEL_MODULES]
-    digest = hashlib.sha256(b"".join(path.read_bytes() for path in hashed)).hexdigest()
-    assert Path(compiled.CACHE_DIR).name == f"kernels-{digest[:16]}"
+    versions = f"numba {numba.__version__} python {platform.python_version()}".encode()
+    digest = hashlib.sha256(b"".join(path.read_bytes() for path in hashed) + versions).hexdigest()
+    assert Path(compiled.CACHE_DIR).name == f"kernels-{digest[:16]}" and compiled.SOURCE_DIGEST == digest
     kernel_files = {f"kinematics.{p.stem}" for p in package.glob("*.py") if "@kernel" in p.read_text()}
     assert kernel_files <= set(compiled.KERNEL_MODULES)  # every module with kernels is hashed
     # and every module whose functions they compile or call as kernels (scalar_ops compiles the
@@ -105,30 +109,17 @@ def test_the_kernel_cache_is_named_by_every_kernel_module(tmp_path, monkeypatch,
                if isinstance(value, numba.core.dispatcher.Dispatcher)}
     assert root / "rotation" / "formulas.py" in sources
     assert sources <= set(hashed)
-    # the first run of an install that needs a kernel says why it pauses; later ones do not
-    monkeypatch.setattr(compiled, "CACHE_DIR", str(tmp_path))
-    compiled.announce_first_compile("group_ik.solve_arm")
-    assert "compiling the kinematics kernels" in capsys.readouterr().err
-    (tmp_path / "a").mkdir()
-    (tmp_path / "a" / "group_ik.solve_arm-229.py311.nbi").write_bytes(b"")
-    compiled.announce_first_compile("group_ik.solve_arm")
-    assert capsys.readouterr().err == ""
-    compiled.announce_first_compile("group_ik.solve_arm", "planar_ik.solve_points")
-    assert "compiling" in capsys.readouterr().err
 
 
-def test_the_cli_names_the_kernels_a_job_needs():
-    from armctl.cli.common import _kernels_for, load_job
-
-    wave, pick = load_job("wave", None), load_job("pick-and-place", None)
-    omx = load_job("openmanipulator-x", None)
-    assert _kernels_for(*wave) == ("group_ik.solve_arm", "chain._poses")
-    assert _kernels_for(*pick)[-1] == "spherical_ik.solve_points"
-    assert _kernels_for(*omx)[-1] == "planar_ik.solve_points"
-    assert all(compiled_kernel_exists(name) for job in (wave, pick, omx) for name in _kernels_for(*job))
-
-
-def compiled_kernel_exists(name: str) -> bool:
-    """A kernel of that dotted name is defined (so the index files the notice looks for can exist)."""
-    module, function = name.split(".")
-    return hasattr(__import__(f"armctl.kinematics.{module}", fromlist=[function]), function)
+def test_a_compile_is_said_with_its_time_and_nothing_is_said_without_one():
+    said = []
+    with compiled.compile_notice(said.append):
+        numba.njit(lambda x: x + 1)(1)  # a new function: numba compiles it
+    assert said[0].startswith("compiling the kinematics kernels") and len(said) == 2
+    assert re.fullmatch(r"compiled the kinematics kernels in \d+\.\d s", said[1])
+    said.clear()
+    compiled_once = numba.njit(lambda x: x + 2)
+    compiled_once(1)
+    with compiled.compile_notice(said.append):
+        compiled_once(2)  # compiled before: no notice
+    assert said == []
