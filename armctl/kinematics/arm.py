@@ -28,13 +28,13 @@ from typing import NamedTuple
 import numpy as np
 
 from armctl import rotation
-from armctl.kinematics.chain import chain_rotation, poses
+from armctl.kinematics.chain import ArmGeometry, chain_rotation, poses
 from armctl.config.arm import ArmSpec, JointSpec
 from armctl.config import find_arm, load_arm
 from armctl.config.waypoints import FRAMES
 from armctl.errors import InputError, JointLimitError, PlanningError, QuaternionError, ShapeError
-from armctl.kinematics.group_ik import (DIRECTION, ORIENTATION, PREVIOUS_NOT_FINITE, check_davenport_axes, check_pointing,
-                             default_pointing, solve_arm)
+from armctl.kinematics.group_ik import (DIRECTION, ORIENTATION, GroupTable, OrientationRequest,
+                                        check_davenport_axes, check_pointing, default_pointing, solve_arm)
 
 log = logging.getLogger(__name__)
 
@@ -154,10 +154,12 @@ class Arm:
         self.servo_directions = np.array([j.servo.direction for j in spec.joints])
         self._problems = {name: _solver_problem(group) for name, group in self.groups.items()}
         self._rest = np.zeros(self.n)  # the default `previous` (never written: copied into results)
-        # the group table of `solve_arm`
-        self._firsts = np.array([g.joint_indices[0] for g in self.groups.values()], np.int64)
-        self._sizes = np.array([len(g.joint_indices) for g in self.groups.values()], np.int64)
-        self._links = np.array([g.pointing if g.pointing is not None else g.axes[0] for g in self.groups.values()])
+        # what the IK kernels take of the arm
+        self._geometry = ArmGeometry(self.axes, self.origins, self.tool, self.lower, self.upper)
+        self._group_table = GroupTable(
+            np.array([g.joint_indices[0] for g in self.groups.values()], np.int64),
+            np.array([len(g.joint_indices) for g in self.groups.values()], np.int64),
+            np.array([g.pointing if g.pointing is not None else g.axes[0] for g in self.groups.values()]))
 
     @classmethod
     def from_config(cls, spec_or_path: ArmSpec | str | Path) -> Arm:
@@ -238,30 +240,29 @@ class Arm:
                                  f"{rows_shape + (self.n,)} for orientations of shape {shape + (4,)}") from None
         rows = math.prod(rows_shape)
         packed = np.empty((len(self.groups), rows, steps, 4))
-        kinds = np.zeros(len(self.groups), np.int64)
+        kinds = np.zeros(len(self.groups), np.int64)  # NOT_GIVEN, unless given below
         for g, name in enumerate(self.groups):
             if name in targets:
                 target = targets[name]
                 packed[g, ..., :target.shape[-1]] = target.reshape(rows, steps, target.shape[-1])
                 kinds[g] = DIRECTION if target.shape[-1] == 3 else ORIENTATION
-        angles, residual, singular, held, bad, within = solve_arm(
-            self.axes, self.lower, self.upper, self._firsts, self._sizes, self._links, kinds, packed,
-            np.ascontiguousarray(previous.reshape(rows, self.n)), frame == "world", gimbal_tolerance)
-        if bad == PREVIOUS_NOT_FINITE:
+        solution = solve_arm(self._geometry, self._group_table, OrientationRequest(
+            kinds, packed, np.ascontiguousarray(previous.reshape(rows, self.n)), frame == "world", gimbal_tolerance))
+        if not solution.previous_finite:
             self._angles(previous, "previous")  # raises
-        if bad >= 0:
-            name = list(self.groups)[bad]
+        if solution.unusable >= 0:
+            name = list(self.groups)[solution.unusable]
             self._target(name, targets[name])  # raises, naming what is wrong with it
             raise QuaternionError(f"{name}: a target is zero or not finite")
         given = [(g, name) for g, name in enumerate(self.groups) if name in targets]
         for g, name in given:
-            if held[g]:
+            if solution.held[g]:
                 log.debug("group %s: %d sample(s) within %g rad of a singularity, first angle held",
-                          name, held[g], gimbal_tolerance)
-        angles = angles.reshape(shape + (self.n,))
-        if check_limits and not (within and len(given) == len(self.groups)):  # else the solver checked
+                          name, solution.held[g], gimbal_tolerance)
+        angles = solution.angles.reshape(shape + (self.n,))
+        if check_limits and not (solution.within and len(given) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
-        residual, singular = residual.reshape((-1,) + shape), singular.reshape((-1,) + shape)
+        residual, singular = solution.residual.reshape((-1,) + shape), solution.singular.reshape((-1,) + shape)
         return IKSolution(angles, {name: residual[g] for g, name in given}, {name: singular[g] for g, name in given})
 
     def _orientations(self, orientations) -> tuple[tuple[int, ...], dict[str, np.ndarray]]:

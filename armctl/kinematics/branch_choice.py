@@ -7,6 +7,12 @@ singular, `unwrap` unwraps each label from the previous configuration, and `choo
 the label whose path starts nearest the previous configuration and stays within the limits.
 All are compiled kernels on one path (candidates (N, B, k), N samples, k joints) [rad];
 `candidate_cost` ranks one sample's candidates (an array or a tuple) for the position IK.
+
+The costs are a squared distance [rad²] from `previous` plus penalties large enough that they
+decide before the distance does: reached before unreached, within the limits before past them,
+less past before more past. They rely on the distance staying below PAST_LIMIT_COST: up to six
+joints, each less than 400 rad from `previous` (an arm's limits lie within a servo turn, and
+`previous` is a configuration it held or one near it).
 """
 
 from __future__ import annotations
@@ -18,6 +24,21 @@ import numpy as np
 from armctl.kinematics.compiled import kernel
 from armctl.kinematics.scalar_ops import wrap
 from armctl.rotation.formulas import TWO_PI
+
+# Any candidate within the limits must beat any outside: a squared distance [rad²] never reaches
+# this (six joints 400 rad away would: 6 · 400² ≈ 1e6), so a cost below it also means "valid".
+PAST_LIMIT_COST = 1e6
+# Of candidates that all pass a limit, the one passing least must win (the search homes in on the
+# limits; the error names the least bad angle): per radian past, so 0.1 rad less outweighs the
+# distance between any two configurations of an arm's joint range (< 6 · (2π)² ≈ 240 rad²).
+LIMIT_EXCESS_COST = 1e4
+# An unreached candidate must lose to any reached one: more than the cost of a reached candidate
+# that passes the limits as far as any can (`into_limits` leaves each joint less than π past:
+# 1e6 + 1e4 · 6π + 240 < 1.2e6).
+UNREACHED_COST = 1e7
+# [rad²] labels whose first samples are this close to equally near `previous` start from the same
+# place (they meet at a singularity): only there do the limits choose between them.
+EQUALLY_NEAR = 1e-9
 
 
 @kernel
@@ -103,10 +124,10 @@ def limit_excess(angles, lower, upper):
 
 @kernel
 def limit_cost(angles, lower, upper):
-    """0 for angles (k,) within the limits, else 1e6 plus 1e4 per radian past them: of candidates
-    that all pass a limit, the one passing least wins (so searches home in on the limits)."""
+    """0 for angles (k,) within the limits, else PAST_LIMIT_COST plus LIMIT_EXCESS_COST per radian
+    past them."""
     excess = limit_excess(angles, lower, upper)
-    return 1e6 + 1e4 * excess if excess > 0.0 else 0.0
+    return PAST_LIMIT_COST + LIMIT_EXCESS_COST * excess if excess > 0.0 else 0.0
 
 
 @kernel
@@ -142,7 +163,7 @@ def choose(paths, previous, lower, upper):
     best, best_cost = 0, np.inf
     for b in range(labels):
         jump = _squared_distance(paths[0, b], previous)
-        if paths.shape[0] > 1 and jump > nearest_jump + 1e-9:
+        if paths.shape[0] > 1 and jump > nearest_jump + EQUALLY_NEAR:
             continue
         worst = 0.0
         for n in range(paths.shape[0]):
@@ -153,8 +174,20 @@ def choose(paths, previous, lower, upper):
 
 
 @kernel
-def candidate_cost(angles, previous, lower, upper, reached):
-    """How far candidate angles (k,) are from `previous` (k,): the squared distance, plus
-    `limit_cost` past [lower, upper] and 1e7 if not reached (valid candidates cost < 1e6)."""
-    cost = limit_cost(angles, lower, upper) + _squared_distance(angles, previous)
-    return cost if reached else cost + 1e7
+def candidate_cost(angles, previous, lower, upper):
+    """How far candidate angles (k,) that reach the target are from `previous` (k,): the squared
+    distance [rad²], plus `limit_cost` past [lower, upper]."""
+    return limit_cost(angles, lower, upper) + _squared_distance(angles, previous)
+
+
+@kernel
+def trial_cost(angles, previous, lower, upper, reached):
+    """`candidate_cost`, plus UNREACHED_COST where the angles do not reach the target."""
+    cost = candidate_cost(angles, previous, lower, upper)
+    return cost if reached else cost + UNREACHED_COST
+
+
+@kernel
+def is_valid(cost):
+    """True where a `candidate_cost` or `trial_cost` is that of a candidate reached within the limits."""
+    return cost < PAST_LIMIT_COST

@@ -9,10 +9,22 @@ last joint, the tool point) sits at a fixed offset in link i's frame. Lengths [m
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from armctl.kinematics.compiled import kernel
 from armctl.kinematics.scalar_ops import add, axis_angle, qmul, rotate, row3, vec3
+
+
+class ArmGeometry(NamedTuple):
+    """An arm's fixed geometry and joint limits, as the IK kernels take it (built once per Arm)."""
+
+    axes: np.ndarray  # (n, 3) unit joint axes, each in its parent link's frame
+    origins: np.ndarray  # (n, 3) [m] joint i in link i - 1's frame (joint 0: in the base frame)
+    tool: np.ndarray  # (3,) [m] the tool point in the last link's frame
+    lower: np.ndarray  # (n,) [rad] joint limits
+    upper: np.ndarray  # (n,) [rad]
 
 
 @kernel
@@ -30,10 +42,11 @@ def pose_into(axes, origins, tool, angles, count, orientations, positions):
 
 
 @kernel
-def joint_position(axes, origins, tool, angles, index):
-    """World position [m] of joint `index` (`n`: the tool) for one configuration angles (n,)."""
+def joint_position(arm, angles, index):
+    """World position [m] of joint `index` (`n`: the tool) of an `ArmGeometry` for one
+    configuration angles (n,)."""
     positions = np.empty((index + 1, 3))
-    pose_into(axes, origins, tool, angles, index, np.empty((max(index, 1), 4)), positions)
+    pose_into(arm.axes, arm.origins, arm.tool, angles, index, np.empty((max(index, 1), 4)), positions)
     return vec3(positions[index])
 
 

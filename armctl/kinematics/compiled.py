@@ -5,6 +5,12 @@ steps (candidates, branch choice, unwrapping, limits); numpy spends ~1 µs on ea
 single sample, so a solve cost 150–2500 µs. The same steps written as loops over samples and
 compiled cost ~1 µs per sample, for one sample or a million, from one copy of the math.
 
+Kernels pass their arguments and results as typed records (NamedTuples). The entry kernels,
+the few that Python calls, take and give them as plain tuples of their fields instead and
+rebuild them inside: numba types a plain tuple from a cached fingerprint but a named one field by
+field in Python (~0.6 µs a field), and boxes a named result by unpickling its class (~1 µs),
+on every call.
+
 Compiling every kernel takes about a minute and a half, so it is done ahead: `pip install`
 runs `armctl.kinematics.warmup` (so does `armctl compile`), and later processes load the
 compiled code from the cache. The cache (`CACHE_DIR`) is one directory named by a hash of

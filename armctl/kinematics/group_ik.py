@@ -18,10 +18,12 @@ whole paths, choosing and unwrapping a branch with `armctl.kinematics.branch_cho
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from armctl.kinematics.branch_choice import choose, hold_first, outside_limits, relabel, unwrap
+from armctl.kinematics.chain import ArmGeometry
 from armctl.kinematics.compiled import kernel
 from armctl.errors import PlanningError
 from armctl.kinematics.scalar_ops import (angle_about, axis_angle, chain, combine, conj, cross, dot, finite, length, qmul,
@@ -86,14 +88,17 @@ def davenport(q, a1, a2, a3):
     # cos and sin of θ2 = φ ± β by the sum formulas: cos β, sin β are a1·t and |a1 × t| scaled
     r = math.hypot(along, across_)
     cb, sb, cp, sp = along / r, across_ / r, math.cos(phi), math.sin(phi)
-    return (_davenport_branch(phi + beta, cp * cb - sp * sb, sp * cb + cp * sb, a1, a3, n3, m1, t, u),
-            _davenport_branch(phi - beta, cp * cb + sp * sb, sp * cb - cp * sb, a1, a3, n3, m1, t, u),
+    basis = (a1, a3, n3, m1)
+    return (_davenport_branch(phi + beta, cp * cb - sp * sb, sp * cb + cp * sb, basis, t, u),
+            _davenport_branch(phi - beta, cp * cb + sp * sb, sp * cb - cp * sb, basis, t, u),
             min(beta, math.pi - beta))
 
 
 @kernel
-def _davenport_branch(theta2, c, s, a1, a3, n3, m1, t, u):
-    """One branch (θ1, θ2, θ3) for the middle angle θ2 with c, s = cos θ2, sin θ2."""
+def _davenport_branch(theta2, c, s, basis, t, u):
+    """One branch (θ1, θ2, θ3) for the middle angle θ2 with c, s = cos θ2, sin θ2, of `davenport`'s
+    basis (a1, a3, a2 × a3, a1 × a2), t and u."""
+    a1, a3, n3, m1 = basis
     return angle_about(a1, combine(c, a3, s, n3), t), wrap(theta2), angle_about(a3, u, combine(c, a1, s, m1))
 
 
@@ -147,28 +152,49 @@ def twist(q, axis):
 
 # -- a whole group, over paths -----------------------------------------------------------------
 
-ORIENTATION, DIRECTION = 1, 2  # what a group's target is (0: none given)
-PREVIOUS_NOT_FINITE = -2  # `solve_arm`'s bad group when `previous` holds a NaN or infinity
+NOT_GIVEN, ORIENTATION, DIRECTION = 0, 1, 2  # what a group's target is
+
+
+class GroupProblem(NamedTuple):
+    """One joint group to solve: its joints, and how its targets read."""
+
+    first: int  # chain index of the group's first joint
+    axes: np.ndarray  # (k, 3) unit joint axes in the group's parent link frame at zero angles
+    link: np.ndarray  # (3,) the unit link direction a 2-joint group points (others: unused)
+    lower: np.ndarray  # (k,) [rad] its joints' limits
+    upper: np.ndarray  # (k,) [rad]
+    directions: bool  # 2 joints: the targets are directions of the link (else rotations)
+    tolerance: float  # [rad] this near a singularity the first angle is held
+
+
+class GroupSolution(NamedTuple):
+    """What `solve_group` gives for M paths of N samples."""
+
+    angles: np.ndarray  # (M, N, k) [rad]
+    residual: np.ndarray  # (M, N) [rad] asked vs reached: the roll (2 joints), swing (1), held samples
+    singular: np.ndarray  # (M, N) bool: the first angle was held
+    usable: bool  # every target could be normalised (else nothing is solved)
+    held: int  # how many samples were singular
+    within: bool  # every angle within the limits
 
 
 @kernel
-def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, pointing_only):
-    """Joint angles (M, N, k) [rad], residual (M, N) [rad] and singular flags (M, N) of a group
-    with axes (k, 3), M paths of N samples each continuing from previous (M, n)[:, first:first + k]
-    within [lower, upper] (n,)[first:first + k]; whether every target was usable (False, unsolved:
-    zero or not finite), how many samples were singular and whether all angles are within limits.
+def solve_group(group, targets, previous):
+    """Joint angles of a `GroupProblem`: M paths of N samples each continuing from previous
+    (M, n)[:, first:first + k], chosen within the group's limits; a `GroupSolution`.
 
     targets (M, N, 4): rotations in the group's parent link frame, any length (normalised here);
-    `pointing_only` (S2): directions of the link `link` (3,) in [..., :3] instead, where both
-    branches point it (residual = asked vs reached direction). Given orientations, an S2 path
-    keeps its branch (residual: the roll it cannot make) and a lone S2 sample takes the branch
-    nearest the orientation. Within `tolerance` [rad] of a singularity the first angle is held.
+    with `directions` (S2): directions of the link in [..., :3] instead, where both branches
+    point it (residual = asked vs reached direction). Given orientations, an S2 path keeps its
+    branch (residual: the roll it cannot make) and a lone S2 sample takes the branch nearest
+    the orientation. Within `tolerance` [rad] of a singularity the first angle is held.
     """
+    axes, first, pointing_only = group.axes, group.first, group.directions
     rows, samples, k = targets.shape[0], targets.shape[1], axes.shape[0]
     path = samples > 1
     labels = 1 if k == 1 or (k == 2 and not pointing_only and not path) else 2
-    a1, a2, a3, d = row3(axes, 0), row3(axes, min(1, k - 1)), row3(axes, k - 1), vec3(link)
-    low, high = lower[first:first + k], upper[first:first + k]
+    a1, a2, a3, d = row3(axes, 0), row3(axes, min(1, k - 1)), row3(axes, k - 1), vec3(group.link)
+    low, high = group.lower, group.upper
     angles = np.empty((rows, samples, k))
     residual = np.zeros((rows, samples))
     singular = np.empty((rows, samples), np.bool_)
@@ -184,7 +210,7 @@ def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, p
             else:
                 qn, valid = unit4((targets[m, n, 0], targets[m, n, 1], targets[m, n, 2], targets[m, n, 3]))
             if not valid:
-                return angles, residual, singular, False, 0, False
+                return GroupSolution(angles, residual, singular, False, 0, False)
             unit_targets[n, 0], unit_targets[n, 1], unit_targets[n, 2], unit_targets[n, 3] = qn
             lock = np.inf
             if k == 1:
@@ -204,7 +230,7 @@ def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, p
                 triple1, triple2, lock = davenport(qn, a1, a2, a3)
                 candidates[n, 0, 0], candidates[n, 0, 1], candidates[n, 0, 2] = triple1
                 candidates[n, 1, 0], candidates[n, 1, 1], candidates[n, 1, 2] = triple2
-            singular[m, n] = lock < tolerance
+            singular[m, n] = lock < group.tolerance
         if labels == 2 and path:
             relabel(candidates, singular[m])
         if singular[m].any():
@@ -229,53 +255,101 @@ def solve_group(axes, link, targets, previous, first, lower, upper, tolerance, p
                 residual[m, n] = math.atan2(length(cross(asked, reached)), dot(asked, reached))
             elif (k == 2 and path) or singular[m, n]:  # the roll a path cannot make; what held samples reach
                 residual[m, n] = quat_angle(qn, chain(axes, angles[m, n], 0, k))
-    return angles, residual, singular, True, held, within
+    return GroupSolution(angles, residual, singular, True, held, within)
+
+
+class GroupTable(NamedTuple):
+    """An arm's joint groups in chain order, as `solve_arm` reads them (built once per Arm)."""
+
+    firsts: np.ndarray  # (G,) int64 chain index of each group's first joint
+    sizes: np.ndarray  # (G,) int64 its number of joints: 1, 2 or 3
+    links: np.ndarray  # (G, 3) the unit link direction a 2-joint group points (others: unused)
+
+
+class OrientationRequest(NamedTuple):
+    """What `solve_arm` is asked: M paths of N samples of each group's target."""
+
+    kinds: np.ndarray  # (G,) int64 NOT_GIVEN (the group's joints keep `previous`), ORIENTATION or DIRECTION
+    targets: np.ndarray  # (G, M, N, 4) rotations, or for DIRECTION directions in [..., :3]; any length
+    previous: np.ndarray  # (M, n) [rad] the configuration before each path's first sample
+    world: bool  # the targets are in the world frame (turned into the parent link's here, in place)
+    tolerance: float  # [rad] this near a singularity a group's first angle is held
+
+
+class ArmSolution(NamedTuple):
+    """What `solve_arm` gives; the angles are whole only when `previous_finite` and no group is
+    `unusable`."""
+
+    angles: np.ndarray  # (M, N, n) [rad], every joint (groups not given: `previous`)
+    residual: np.ndarray  # (G, M, N) [rad] asked vs reached (see `GroupSolution`)
+    singular: np.ndarray  # (G, M, N) bool: the group's first angle was held
+    held: np.ndarray  # (G,) int64 how many samples of each group were singular
+    within: bool  # every angle of the groups given within the limits
+    previous_finite: bool  # `previous` holds no NaN or infinity (else nothing is solved)
+    unusable: int  # the first group whose target is zero or not finite (the rest unsolved); -1: none
 
 
 @kernel
-def solve_arm(axes, lower, upper, firsts, sizes, links, kinds, targets, previous, world, tolerance):
-    """Every group of an arm with joint axes (n, 3) and limits [lower, upper] (n,), in chain
-    order: joint angles (M, N, n) [rad], residual and singular flags (G, M, N), singular counts
-    (G,), the first group whose target is zero or not finite (-1: none; PREVIOUS_NOT_FINITE:
-    `previous` is not) and whether every angle is within the limits.
+def _into_parent_frame(axes, angles, first, targets, direction):
+    """Targets (M, N, 4) of a group whose first joint is `first`, turned in place from the world
+    frame into its parent link's, whose orientation comes from angles (M, N, n) [rad] of the
+    joints before (the source paper's local relative rotation q_parent⁻¹ q); directions in
+    [..., :3] where `direction`."""
+    for m in range(targets.shape[0]):
+        for s in range(targets.shape[1]):
+            parent, target = conj(chain(axes, angles[m, s], 0, first)), targets[m, s]
+            if direction:
+                target[0], target[1], target[2] = rotate(parent, (target[0], target[1], target[2]))
+            else:
+                target[0], target[1], target[2], target[3] = qmul(parent, (target[0], target[1], target[2],
+                                                                            target[3]))
 
-    Group g has joints firsts[g] .. firsts[g] + sizes[g] - 1 and link direction links[g] (3,);
-    kinds[g]: 0 (not given: its joints keep `previous`), ORIENTATION (targets[g] (M, N, 4)
-    rotations) or DIRECTION (S2: [..., :3] directions). Targets are in the group's parent link
-    frame, or with `world` in the world frame, turned into it here, in place (the parent link's
-    orientation comes from the groups before, sample by sample: the source paper's local relative
-    rotation q_parent⁻¹ q). M paths
-    of N samples continue from previous (M, n); see `solve_group`.
+
+def solve_arm(arm: ArmGeometry, groups: GroupTable, request: OrientationRequest) -> ArmSolution:
+    """Every group of an arm (its geometry, its `GroupTable`) in chain order, for an
+    `OrientationRequest`; an `ArmSolution`.
+
+    Groups are solved in chain order, so that with `world` targets each group's parent link
+    orientation comes from the groups before, sample by sample. M paths of N samples continue
+    from previous (M, n); see `solve_group`.
     """
-    groups, rows, samples, n = firsts.shape[0], targets.shape[1], targets.shape[2], axes.shape[0]
+    return ArmSolution(*_solve_arm_fields(tuple(arm), tuple(groups), tuple(request)))
+
+
+@kernel
+def _solve_arm_fields(arm, groups, request):
+    """`_solve_arm` on and to plain tuples (see `compiled`: entry kernels)."""
+    return _solve_arm(ArmGeometry(*arm), GroupTable(*groups), OrientationRequest(*request))[:]
+
+
+@kernel
+def _solve_arm(arm, groups, request):
+    kinds, targets, previous = request.kinds, request.targets, request.previous
+    count, rows, samples, n = groups.firsts.shape[0], targets.shape[1], targets.shape[2], arm.axes.shape[0]
     angles = np.empty((rows, samples, n))
-    residual, singular = np.zeros((groups, rows, samples)), np.zeros((groups, rows, samples), np.bool_)
-    held, within = np.zeros(groups, np.int64), True
+    residual, singular = np.zeros((count, rows, samples)), np.zeros((count, rows, samples), np.bool_)
+    held, within = np.zeros(count, np.int64), True
     for m in range(rows):
         if not finite(previous[m]):
-            return angles, residual, singular, held, PREVIOUS_NOT_FINITE, False
+            return ArmSolution(angles, residual, singular, held, False, False, -1)
         for s in range(samples):
             angles[m, s] = previous[m]
-    for g in range(groups):
-        if kinds[g] == 0:
+    for g in range(count):
+        if kinds[g] == NOT_GIVEN:
             continue
-        first, k, direction = firsts[g], sizes[g], kinds[g] == DIRECTION
-        if world and first > 0:  # into the parent link's frame, in place
-            for m in range(rows):
-                for s in range(samples):
-                    parent, target = conj(chain(axes, angles[m, s], 0, first)), targets[g, m, s]
-                    if direction:
-                        target[0], target[1], target[2] = rotate(parent, (target[0], target[1], target[2]))
-                    else:
-                        target[0], target[1], target[2], target[3] = qmul(
-                            parent, (target[0], target[1], target[2], target[3]))
-        solved, residual[g], singular[g], valid, held[g], inside = solve_group(
-            axes[first:first + k], links[g], targets[g], previous, first, lower, upper, tolerance, direction)
-        if not valid:
-            return angles, residual, singular, held, g, False
-        angles[:, :, first:first + k] = solved
-        within = within and inside
-    return angles, residual, singular, held, -1, within
+        first, k, direction = groups.firsts[g], groups.sizes[g], kinds[g] == DIRECTION
+        if request.world and first > 0:
+            _into_parent_frame(arm.axes, angles, first, targets[g], direction)
+        joints = slice(first, first + k)
+        group = GroupProblem(first, arm.axes[joints], groups.links[g], arm.lower[joints], arm.upper[joints],
+                             direction, request.tolerance)
+        solved = solve_group(group, targets[g], previous)
+        if not solved.usable:
+            return ArmSolution(angles, residual, singular, held, False, True, g)
+        angles[:, :, joints] = solved.angles
+        residual[g], singular[g], held[g] = solved.residual, solved.singular, solved.held
+        within = within and solved.within
+    return ArmSolution(angles, residual, singular, held, within, True, -1)
 
 
 @kernel

@@ -13,14 +13,16 @@ errors. Points world frame [m], angles [rad].
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from armctl.kinematics.branch_choice import candidate_cost, into_limits, outside_limits
+from armctl.kinematics.chain import ArmGeometry
 from armctl.kinematics.compiled import kernel
-from armctl.kinematics.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, UP_ONLY, ZOOM_ROUNDS, elbow_opening,
-                          elbow_reach, elbow_shape, evenly_spaced, miss, searcher, within)
+from armctl.kinematics.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, UP_ONLY, ZOOM_ROUNDS,
+                                     PositionRequest, PositionSolution, SearchRounds, Trial, elbow_opening, elbow_reach, elbow_shape,
+                                     evenly_spaced, miss, searcher, within)
 from armctl.kinematics.scalar_ops import across, angle_about, cross, dot, finite, length, rotate_about, row3, sub, unit, vec3, wrap
 
 if TYPE_CHECKING:
@@ -72,83 +74,112 @@ def _waist_yaw(axes, zero, point, previous):
     """The waist angle [rad] that turns the arm's plane to the point (`previous`'s where the point
     lies on the waist axis)."""
     yaw_axis, pitch_axis = row3(axes, 0), row3(axes, 1)
-    level = across(sub(vec3(point), row3(zero, 0)), yaw_axis)
+    level = across(sub(point, row3(zero, 0)), yaw_axis)
     if length(level) < GEOMETRY_TOLERANCE:
         return previous[0]
     return angle_about(yaw_axis, cross(pitch_axis, yaw_axis), level)
 
 
-@kernel
-def _facing(axes, origins, zero, point, previous, yaw, turn, plane):
-    """Facing the target (turn 0) or reaching back over the top (1): the waist heading [rad] and the
-    point from the pitch joint in the plane (complex) [m]."""
-    heading = previous[0] + wrap(yaw + turn * math.pi - previous[0])
-    local = rotate_about(row3(axes, 0), -heading, sub(vec3(point), row3(zero, 0)))
-    return heading, _in_plane(sub(local, row3(origins, 1)), plane)
+class Facing(NamedTuple):
+    """One way the waist can turn for a point."""
+
+    heading: float  # [rad] the waist angle
+    point: complex  # [m] the point from the pitch joint, in the arm's plane
 
 
 @kernel
-def _planar_context(axes, origins, tool, lower, upper, zero, point, previous, wrist_target, sides):
-    """What the solves of one point share: the limits, `previous`, the target kind and elbow
-    side(s), the links in the plane, the elbow's shape and reach, both headings with the point
-    seen from each, and the least squared waist move [rad²] either needs."""
+def _facing(arm, zero, point, previous_heading, aim, plane):
+    """Facing the heading `aim` [rad] (the target's, or reaching back over the top: + π): the waist
+    heading [rad] unwrapped from `previous_heading`: a `Facing`."""
+    heading = previous_heading + wrap(aim - previous_heading)
+    local = rotate_about(row3(arm.axes, 0), -heading, sub(point, row3(zero, 0)))
+    return Facing(heading, _in_plane(sub(local, row3(arm.origins, 1)), plane))
+
+
+class PitchContext(NamedTuple):
+    """What the solves of one point at any tool pitch share (in-plane vectors as complex numbers [m])."""
+
+    lower: np.ndarray  # (4,) [rad] joint limits
+    upper: np.ndarray  # (4,) [rad]
+    previous: np.ndarray  # (4,) [rad] the start
+    wrist: bool  # the target is the wrist joint (else the tool)
+    sides: int  # the elbow side(s) searched: FREE, UP_ONLY or DOWN_ONLY
+    upper_arm: complex  # pitch joint -> elbow joint
+    forearm: complex  # elbow joint -> wrist joint
+    tool: complex  # wrist joint -> tool
+    up: complex  # the waist axis
+    shape: tuple  # the elbow's (phi [rad], rho, fixed [m²]) of `reach.elbow_shape`
+    reach: tuple  # the (nearest, farthest) distance [m] the elbow reaches
+    facing: tuple  # the `Facing` toward the target, and reaching back over the top
+    yaw_floor: float  # [rad²] the least squared waist move either heading needs
+
+
+@kernel
+def _planar_context(arm, zero, point, previous, wrist, sides):
+    """The `PitchContext` of a point (3,) [m] from previous (4,) [rad] on an arm (`chain.ArmGeometry`)
+    of joint positions at zero angles (4, 3) [m]."""
+    axes, origins = arm.axes, arm.origins
     plane = _plane(axes)
     yaw = _waist_yaw(axes, zero, point, previous)
-    facing = (_facing(axes, origins, zero, point, previous, yaw, 0, plane),
-              _facing(axes, origins, zero, point, previous, yaw, 1, plane))
+    facing = (_facing(arm, zero, point, previous[0], yaw, plane),
+              _facing(arm, zero, point, previous[0], yaw + math.pi, plane))
     shape = elbow_shape(row3(origins, 2), row3(origins, 3), row3(axes, 1))
-    yaw_floor = min((facing[0][0] - previous[0]) ** 2, (facing[1][0] - previous[0]) ** 2)
-    return (lower, upper, previous, wrist_target, sides, _in_plane(row3(origins, 2), plane),
-            _in_plane(row3(origins, 3), plane), _in_plane(vec3(tool), plane), _in_plane(row3(axes, 0), plane),
-            shape, elbow_reach(shape), facing, yaw_floor)
+    yaw_floor = min((facing[0].heading - previous[0]) ** 2, (facing[1].heading - previous[0]) ** 2)
+    return PitchContext(arm.lower, arm.upper, previous, wrist, sides, _in_plane(row3(origins, 2), plane),
+                        _in_plane(row3(origins, 3), plane), _in_plane(vec3(arm.tool), plane),
+                        _in_plane(row3(axes, 0), plane), shape, elbow_reach(shape), facing, yaw_floor)
 
 
 @kernel
 def _wrist_at(context, tool_pitch, turn):
     """The wrist joint from the pitch joint in the plane (complex) [m] for a tool pitch [rad], facing
     (turn 0) or reaching back (1)."""
-    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
-    target = facing[turn][1]
-    return target if wrist_target else target - _turn(tool_pitch) * tool
+    target = context.facing[turn].point
+    return target if context.wrist else target - _turn(tool_pitch) * context.tool
 
 
 @kernel
-def _planar_solve(context, tool_pitch):
-    """Angles (4,), reached and miss [m] for a tool pitch [rad]: of the candidates facing the target
-    and reaching back over the top, with the elbow on the context's side(s), the nearest within
-    the limits."""
-    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
+def _pitch_candidates(context, tool_pitch, sides):
+    """The `Trial` of a tool pitch [rad] (angles (4,)): of the candidates facing the target and
+    reaching back over the top, with the elbow on `sides`, the nearest within the limits."""
+    lower, upper, previous, shape = context.lower, context.upper, context.previous, context.shape
     best, best_cost, shortest = (0.0, 0.0, 0.0, 0.0), np.inf, np.inf
     for turn in range(2):
-        heading = facing[turn][0]
+        heading = context.facing[turn].heading
         wrist = _wrist_at(context, tool_pitch, turn)
         distance = abs(wrist)
-        shortest = min(shortest, miss(reach, distance))
-        if not within(reach, distance):  # out of reach this way: only its miss counts
+        shortest = min(shortest, miss(context.reach, distance))
+        if not within(context.reach, distance):  # out of reach this way: only its miss counts
             continue
         cosine, sine = elbow_opening(shape, distance)
         first_up = True
         for branch in range(2):  # elbow angle phi ± opening: on opposite sides of the pitch joint -> wrist line
             bend_turn = _turn(shape[0]) * (cosine + 1j * (sine if branch == 0 else -sine))
-            aim = wrist * (upper_arm + bend_turn * forearm).conjugate()  # its argument: the lift
+            aim = wrist * (context.upper_arm + bend_turn * context.forearm).conjugate()  # its argument: the lift
             if branch == 0:
-                first_up = _is_up(aim / abs(aim) * upper_arm, wrist / distance, up)
+                first_up = _is_up(aim / abs(aim) * context.upper_arm, wrist / distance, context.up)
             is_up = first_up == (branch == 0)
             if (sides == UP_ONLY and not is_up) or (sides == DOWN_ONLY and is_up):
                 continue
             lift = previous[1] + wrap(_arg(aim) - previous[1])
             bend = previous[2] + wrap(_arg(bend_turn) - previous[2])
-            hand = previous[3] if wrist_target else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
+            hand = previous[3] if context.wrist else previous[3] + wrap(tool_pitch - lift - bend - previous[3])
             candidate = (into_limits(heading, lower[0], upper[0]), into_limits(lift, lower[1], upper[1]),
                          into_limits(bend, lower[2], upper[2]), into_limits(hand, lower[3], upper[3]))
-            cost = candidate_cost(candidate, previous, lower, upper, True)
+            cost = candidate_cost(candidate, previous, lower, upper)
             if cost < best_cost:
                 best, best_cost = candidate, cost
     if best_cost == np.inf:  # neither way reaches
-        return previous.copy(), False, shortest
+        return Trial(previous.copy(), False, shortest)
     angles = np.empty(4)
     angles[0], angles[1], angles[2], angles[3] = best
-    return angles, True, shortest
+    return Trial(angles, True, shortest)
+
+
+@kernel
+def _planar_solve(context, tool_pitch):
+    """The search's solve: `_pitch_candidates` with the elbow on the context's sides."""
+    return _pitch_candidates(context, tool_pitch, context.sides)
 
 
 @kernel
@@ -156,10 +187,10 @@ def _pitch_bound(context, tool_pitch):
     """Every candidate for a tool pitch is at least this far from `previous`: the least waist move
     squared, plus, as its three pitch angles add up to the tool pitch (+ 2πk), by Cauchy–Schwarz
     (wrapped Δ sum)² / 3."""
-    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, yaw_floor = context
-    if wrist_target:  # the hand is held: the tool pitch plays no part
-        return yaw_floor
-    return yaw_floor + wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
+    if context.wrist:  # the hand is held: the tool pitch plays no part
+        return context.yaw_floor
+    previous = context.previous
+    return context.yaw_floor + wrap(tool_pitch - previous[1] - previous[2] - previous[3]) ** 2 / 3.0
 
 
 _search_pitch = searcher(_planar_solve, _pitch_bound)
@@ -169,46 +200,57 @@ _search_pitch = searcher(_planar_solve, _pitch_bound)
 def _facing_reach(context, tool_pitch):
     """Facing the target with a tool pitch [rad]: the wrist's distance from the pitch joint and the
     (nearest, farthest) the elbow reaches [m], for an error."""
-    lower, upper, previous, wrist_target, sides, upper_arm, forearm, tool, up, shape, reach, facing, _ = context
-    return abs(_wrist_at(context, tool_pitch, 0)), reach
+    return abs(_wrist_at(context, tool_pitch, 0)), context.reach
+
+
+def solve_points(arm: ArmGeometry, zero: np.ndarray, request: PositionRequest) -> PositionSolution:
+    """A `reach.PositionRequest` on an arm of joint positions at zero angles (4, 3) [m]; a
+    `reach.PositionSolution` (distance and reach: of the facing solution, from the pitch joint,
+    for the samples not valid; 0 for the others)."""
+    return PositionSolution(*_solve_points_fields(tuple(arm), zero, tuple(request)))
 
 
 @kernel
-def solve_points(axes, origins, tool, lower, upper, zero, points, previous, given, elbow, wrist_target, pitch_given,
-                 pitches):
-    """Per sample: angles (S, 4), reached (S,), and the facing solution's distance (S,) and reach (S, 2) [m];
-    and whether every sample is reached within the limits (distance and reach are reported, for the
-    others 0). pitches: (S,) or (1,) for all [rad]."""
+def _solve_points_fields(arm, zero, request):
+    """`_solve_points` on and to plain tuples (see `compiled`: entry kernels)."""
+    return _solve_points(ArmGeometry(*arm), zero, PositionRequest(*request))[:]
+
+
+@kernel
+def _solve_points(arm, zero, request):
+    points, previous = request.points, request.previous
+    lower, upper, elbow = arm.lower, arm.upper, request.elbow
     count = previous.shape[0]
-    ok = True
+    valid, points_finite, previous_finite = True, True, True
     angles, reached, distance, bounds = np.empty((count, 4)), np.empty(count, np.bool_), np.empty(count), \
         np.empty((count, 2))
-    searched = not pitch_given and not wrist_target
-    first_sides = FREE if elbow == FREE and given else (DOWN_ONLY if elbow == DOWN_ONLY else UP_ONLY)
+    searched = not request.parameter_given and not request.wrist
+    first_sides = FREE if elbow == FREE and request.from_previous else (DOWN_ONLY if elbow == DOWN_ONLY else UP_ONLY)
     for s in range(count):
-        if not (finite(points[s]) and finite(previous[s])):  # not ok: the caller words the error
+        point_finite, start_finite = finite(points[s]), finite(previous[s])
+        points_finite, previous_finite = points_finite and point_finite, previous_finite and start_finite
+        if not (point_finite and start_finite):  # not solved: the caller words the error
             angles[s], reached[s], distance[s], bounds[s] = np.nan, False, 0.0, 0.0
-            ok = False
+            valid = False
             continue
         before = previous[s]
-        if pitch_given:
-            pitch = pitches[s] if pitches.shape[0] > 1 else pitches[0]
+        if request.parameter_given:
+            pitch = request.parameter[s] if request.parameter.shape[0] > 1 else request.parameter[0]
         else:  # the default: that of `previous`, else level
-            pitch = before[1] + before[2] + before[3] if given else 0.0
-        context = _planar_context(axes, origins, tool, lower, upper, zero, points[s], before, wrist_target,
-                                  first_sides)
-        solved, hit, _ = _planar_solve(context, pitch)
-        if searched or elbow == FREE:
-            wider = context[:4] + (elbow,) + context[5:]  # the same, with the elbow side(s) asked for
+            pitch = before[1] + before[2] + before[3] if request.from_previous else 0.0
+        context = _planar_context(arm, zero, vec3(points[s]), before, request.wrist, elbow)
+        solved = _pitch_candidates(context, pitch, first_sides)
+        if searched or elbow == FREE:  # then with the elbow side(s) asked for
             values = evenly_spaced(pitch - math.pi, 2.0 * math.pi, PITCH_SEARCH) if searched else np.full(1, pitch)
-            solved, hit = _search_pitch(wider, solved, hit, before, lower, upper, values, ZOOM_ROUNDS, REFINE_ROUNDS)
-        angles[s], reached[s] = solved, hit
-        if hit and not outside_limits(solved, lower, upper):
+            solved = _search_pitch(context, solved, before, lower, upper, values,
+                                   SearchRounds(ZOOM_ROUNDS, REFINE_ROUNDS))
+        angles[s], reached[s] = solved.angles, solved.reached
+        if solved.reached and not outside_limits(solved.angles, lower, upper):
             distance[s], bounds[s, 0], bounds[s, 1] = 0.0, 0.0, 0.0  # nothing to report
         else:  # the facing solution's reach, to report
-            ok = False
+            valid = False
             distance[s], (bounds[s, 0], bounds[s, 1]) = _facing_reach(context, pitch)
-    return angles, reached, distance, bounds, ok
+    return PositionSolution(angles, reached, distance, bounds, valid, points_finite, previous_finite)
 
 
 def annulus(arm: Arm, centre: np.ndarray, points) -> tuple[np.ndarray, np.ndarray]:

@@ -28,7 +28,7 @@ import numpy as np
 
 from armctl.kinematics import planar_ik, spherical_ik
 from armctl.errors import InputError, PlanningError, ShapeError, UnreachableError
-from armctl.kinematics.reach import DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, UP_ONLY, raise_unreachable
+from armctl.kinematics.reach import DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, UP_ONLY, PositionRequest, raise_unreachable
 
 if TYPE_CHECKING:
     from armctl.kinematics.arm import Arm
@@ -135,25 +135,25 @@ def ik_position(arm: Arm, tool_position, previous=None, *, swivel=None, elbow: s
             raise ShapeError(f"previous: shape {previous.shape} does not broadcast with tool_position "
                              f"{points.shape}") from None
         points, previous = np.broadcast_to(points, shape + (3,)), np.broadcast_to(previous, shape + (arm.n,))
-    flat_points = np.ascontiguousarray(points.reshape(-1, 3))
-    flat_previous = np.ascontiguousarray(previous.reshape(-1, arm.n))
-    side = _SIDES[elbow]
-    fixed = (arm.axes, arm.origins, arm.tool, arm.lower, arm.upper)
-    if layout.kind == "spherical":
-        angles, reached, distance, reach, ok = spherical_ik.solve_points(
-            *fixed, layout.centre, layout.zero, layout.elbow, flat_points, flat_previous, given,
-            _free_parameter("swivel", swivel, shape)[1], side, target == "wrist")
+    spherical = layout.kind == "spherical"
+    parameter_given, parameter = (_free_parameter("swivel", swivel, shape) if spherical
+                                  else _free_parameter("tool_pitch", tool_pitch, shape))
+    request = PositionRequest(np.ascontiguousarray(points.reshape(-1, 3)),
+                              np.ascontiguousarray(previous.reshape(-1, arm.n)), given, parameter_given, parameter,
+                              _SIDES[elbow], target == "wrist")
+    if spherical:
+        solution = spherical_ik.solve_points(arm._geometry, layout.centre, layout.zero, layout.elbow, request)
     else:
-        pitch_given, pitches = _free_parameter("tool_pitch", tool_pitch, shape)
-        angles, reached, distance, reach, ok = planar_ik.solve_points(
-            *fixed, layout.zero, flat_points, flat_previous, given, side, target == "wrist", pitch_given, pitches)
-    angles = angles.reshape(shape + (arm.n,))
-    if ok:  # every sample reached within the limits (the kernels report a value not finite as not ok)
+        solution = planar_ik.solve_points(arm._geometry, layout.zero, request)
+    angles = solution.angles.reshape(shape + (arm.n,))
+    if solution.valid:  # every sample reached within the limits
         return angles
-    if not np.isfinite(points).all():
+    if not solution.points_finite:
         raise InputError("tool_position: contains NaN or infinity")
-    arm._angles(previous, "previous")
-    reached, distance, reach = reached.reshape(shape), distance.reshape(shape), reach.reshape(shape + (2,))
+    if not solution.previous_finite:
+        arm._angles(previous, "previous")  # raises, as for any angles not finite
+    reached, distance = solution.reached.reshape(shape), solution.distance.reshape(shape)
+    reach = solution.reach.reshape(shape + (2,))
     if layout.kind == "planar" and tool_pitch is None and target == "tool":  # every pitch tried: outside the shell?
         raise_unreachable(arm, points, *planar_ik.annulus(arm, layout.centre, points))
         if not reached.all():

@@ -12,21 +12,76 @@ where the held wrist cannot reach the point or no swivel puts it within the limi
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from armctl.kinematics.branch_choice import candidate_cost, into_limits, outside_limits
-from armctl.kinematics.chain import joint_position
+from armctl.kinematics.chain import ArmGeometry, joint_position
 from armctl.kinematics.compiled import kernel
-from armctl.kinematics.group_ik import davenport, solve_group
-from armctl.kinematics.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, ZOOM_ROUNDS, elbow_angles, evenly_spaced,
-                          miss, searcher, within)
-from armctl.kinematics.scalar_ops import (across, add, axis_angle, cross, dot, finite, from_frames, length, qmul, rotate_about,
-                               row3, scale, sub, unit, vec3, wrap)
+from armctl.kinematics.group_ik import GroupProblem, davenport, solve_group
+from armctl.kinematics.reach import (DOWN_ONLY, FREE, GEOMETRY_TOLERANCE, REFINE_ROUNDS, ZOOM_ROUNDS, PositionRequest,
+                                     PositionSolution, SearchRounds, Trial, elbow_angles, evenly_spaced, miss, searcher, within)
+from armctl.kinematics.scalar_ops import (across, add, axis_angle, cross, dot, finite, from_frames, length, qmul,
+                                          rotate_about, row3, scale, sub, unit, vec3, wrap)
 
 POSITION_GIMBAL_TOLERANCE = 1e-9  # [rad] hold the yaw only this close to lock, so the point is exact
 SWIVEL_SEARCH = 12  # swivel angles tried when the default one passes a limit
 WRIST_SEARCH = 16  # first-wrist-joint angles tried when the held wrist cannot reach (tool target)
+
+
+class SphericalSample(NamedTuple):
+    """One sample of `solve_points`, but for its start (which the wrist search varies)."""
+
+    arm: ArmGeometry
+    centre: tuple  # (3,) [m] world: where the shoulder axes meet
+    zero: np.ndarray  # (n, 3) [m] world joint positions at zero angles
+    elbow: int  # chain index of the elbow joint
+    point: tuple  # (3,) [m] world: the target
+    from_previous: bool  # the start was given (its elbow's swivel is the default)
+    swivel_given: bool
+    swivel: float  # [rad] the swivel asked for, where given
+    side: int  # the elbow side: FREE, UP_ONLY or DOWN_ONLY
+    wrist: bool  # the target is the wrist centre (else the tool)
+
+
+class PointReach(NamedTuple):
+    """How the arm stretches from the shoulder centre to a sample's point."""
+
+    line: tuple  # unit vector, shoulder centre -> point
+    upper_arm: tuple  # [m] shoulder centre -> elbow joint
+    forearm: tuple  # [m] elbow joint -> point, elbow link frame (the wrist at the start's angles)
+    bends: tuple  # the two elbow angles [rad] that set the distance
+    distance: float  # [m] shoulder centre -> point
+    bounds: tuple  # the (nearest, farthest) distance [m] the elbow reaches
+
+
+class SwivelContext(NamedTuple):
+    """What the solves of one reached sample at any swivel share."""
+
+    arm: ArmGeometry
+    elbow: int  # chain index of the elbow joint
+    line: tuple  # unit vector, shoulder centre -> point
+    thetas: np.ndarray  # (2,) [rad] the elbow angle of each elbow branch
+    rotations: np.ndarray  # (2, 4) the shoulder rotation at swivel 0 of each elbow branch
+    previous: np.ndarray  # (n,) [rad] the start
+    miss: float  # [m] how far the point lies out of reach (within the slack of `reach.within`)
+
+
+class Attempt(NamedTuple):
+    """One sample's answer with its wrist at the start's angles."""
+
+    angles: np.ndarray  # (n,) [rad]
+    reached: bool
+    distance: float  # [m] shoulder centre -> point
+    bounds: tuple  # the (nearest, farthest) distance [m] the elbow reaches
+
+
+class WristContext(NamedTuple):
+    """What the wrist search's solves of one sample share."""
+
+    sample: SphericalSample
+    previous: np.ndarray  # (n,) [rad] the start (its first wrist joint is what is searched)
 
 
 @kernel
@@ -46,63 +101,65 @@ def _frame(first, second):
 
 
 @kernel
-def _spherical_reach(axes, origins, tool, centre, zero, e, point, previous, wrist_target):
-    """Unit line shoulder centre -> point, the upper arm (centre -> elbow joint) and forearm
-    (elbow joint -> point, elbow link frame, the wrist at `previous`), the two elbow angles,
-    the distance and the (nearest, farthest) reach [m]."""
-    n = axes.shape[0]
-    upper_arm = sub(row3(zero, e), vec3(centre))
-    if wrist_target:
-        forearm = row3(origins, e + 1)
+def _point_reach(sample, previous):
+    """The `PointReach` of a sample whose wrist is at previous (n,) [rad]."""
+    arm, e = sample.arm, sample.elbow
+    n = arm.axes.shape[0]
+    upper_arm = sub(row3(sample.zero, e), sample.centre)
+    if sample.wrist:
+        forearm = row3(arm.origins, e + 1)
     elif e + 1 == n:
-        forearm = vec3(tool)
+        forearm = vec3(arm.tool)
     else:  # the tool with the wrist at its previous angles
         rest = previous.copy()
         rest[:e + 1] = 0.0
-        forearm = sub(joint_position(axes, origins, tool, rest, n), row3(zero, e))
-    toward = sub(vec3(point), vec3(centre))
+        forearm = sub(joint_position(arm, rest, n), row3(sample.zero, e))
+    toward = sub(sample.point, sample.centre)
     distance = length(toward)
-    bends, bounds = elbow_angles(upper_arm, forearm, row3(axes, e), distance)
-    return scale(1.0 / distance, toward), upper_arm, forearm, bends, distance, bounds
+    bends, bounds = elbow_angles(upper_arm, forearm, row3(arm.axes, e), distance)
+    return PointReach(scale(1.0 / distance, toward), upper_arm, forearm, bends, distance, bounds)
 
 
 @kernel
-def _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow):
-    """ψ [rad]: `swivel` (NaN: none), else the previous elbow's, else 0; +π for elbow "down"."""
-    turn = math.pi if elbow == DOWN_ONLY else 0.0
-    if not math.isnan(swivel):
-        return swivel + turn
-    if not given:
+def _default_swivel(sample, line, previous):
+    """ψ [rad]: the sample's swivel if given, else the previous elbow's (about the unit `line`),
+    else 0; +π for elbow "down"."""
+    turn = math.pi if sample.side == DOWN_ONLY else 0.0
+    if sample.swivel_given:
+        return sample.swivel + turn
+    if not sample.from_previous:
         return turn
     up = _reference_up(line)
-    last = across(sub(joint_position(axes, origins, tool, previous, e), vec3(centre)), line)
+    last = across(sub(joint_position(sample.arm, previous, sample.elbow), sample.centre), line)
     if length(last) <= GEOMETRY_TOLERANCE:
         return turn
     return math.atan2(dot(cross(line, up), last), dot(up, last))
 
 
 @kernel
-def _held_shoulder(axes, q, previous, lower, upper):
+def _held_shoulder(arm, q, previous):
     """The shoulder angles for rotation q at gimbal lock, by the 3-joint IK's rule (the yaw held)."""
     targets, start = np.empty((1, 1, 4)), np.empty((1, previous.shape[0]))
     targets[0, 0, 0], targets[0, 0, 1], targets[0, 0, 2], targets[0, 0, 3] = q
     start[0] = previous
-    shoulder = solve_group(axes[:3], axes[0], targets, start, 0, lower, upper, POSITION_GIMBAL_TOLERANCE, False)[0]
-    return shoulder[0, 0, 0], shoulder[0, 0, 1], shoulder[0, 0, 2]
+    shoulder = GroupProblem(0, arm.axes[:3], arm.axes[0], arm.lower[:3], arm.upper[:3], False,
+                            POSITION_GIMBAL_TOLERANCE)
+    angles = solve_group(shoulder, targets, start).angles
+    return angles[0, 0, 0], angles[0, 0, 1], angles[0, 0, 2]
 
 
 @kernel
-def _elbow_links(axes, e, upper_arm, forearm, line, bends, previous):
+def _elbow_links(axes, e, reach, previous):
     """Per elbow branch: the elbow angle [rad] (unwrapped from `previous`'s) and the shoulder rotation
-    at swivel 0 that points the arm from the shoulder centre along the unit line (world frame)."""
+    at swivel 0 that points the arm from the shoulder centre along the reach's line (world frame)."""
     axis = row3(axes, e)
-    world = _frame(line, _reference_up(line))
+    world = _frame(reach.line, _reference_up(reach.line))
     thetas, rotations = np.empty(2), np.empty((2, 4))
     for b in range(2):
-        theta = previous[e] + wrap(bends[b] - previous[e])
-        link = add(upper_arm, rotate_about(axis, theta, forearm))
+        theta = previous[e] + wrap(reach.bends[b] - previous[e])
+        link = add(reach.upper_arm, rotate_about(axis, theta, reach.forearm))
         link_line = unit(link)
-        link_side = across(upper_arm, link_line)
+        link_side = across(reach.upper_arm, link_line)
         if length(link_side) < GEOMETRY_TOLERANCE:
             link_side = cross(link, axis)
         thetas[b] = theta
@@ -113,123 +170,155 @@ def _elbow_links(axes, e, upper_arm, forearm, line, bends, previous):
 
 @kernel
 def _spherical_solve(context, psi):
-    """Joint angles (n,) for swivel ψ [rad]: of both elbow branches and both shoulder branches the
-    one within the limits nearest `previous`; and the context's reached flag and miss [m] (the
-    swivel does not change the reach)."""
-    axes, lower, upper, e, line, thetas, rotations, previous, reached, short = context
+    """The `Trial` of swivel ψ [rad]: of both elbow branches and both shoulder branches the angles (n,)
+    within the limits nearest `previous` (the swivel does not change the reach)."""
+    arm, e, previous = context.arm, context.elbow, context.previous
+    axes, lower, upper = arm.axes, arm.lower, arm.upper
     n = axes.shape[0]
     a1, a2, a3 = row3(axes, 0), row3(axes, 1), row3(axes, 2)
-    swivel = axis_angle(line, psi)  # the swivel turns the arm about the line
+    swivel = axis_angle(context.line, psi)  # the swivel turns the arm about the line
     candidate, best, best_cost = np.empty(n), previous.copy(), np.inf
     for j in range(n):  # the joints after the elbow keep theirs
         candidate[j] = into_limits(previous[j], lower[j], upper[j])
     for b in range(2):
-        q = qmul(swivel, (rotations[b, 0], rotations[b, 1], rotations[b, 2], rotations[b, 3]))
+        rotation = context.rotations[b]
+        q = qmul(swivel, (rotation[0], rotation[1], rotation[2], rotation[3]))
         triple1, triple2, lock = davenport(q, a1, a2, a3)
         held = lock < POSITION_GIMBAL_TOLERANCE
-        candidate[e] = into_limits(thetas[b], lower[e], upper[e])
+        candidate[e] = into_limits(context.thetas[b], lower[e], upper[e])
         for option in range(1 if held else 2):
-            triple = _held_shoulder(axes, q, previous, lower, upper) if held else (triple1 if option == 0 else triple2)
+            triple = _held_shoulder(arm, q, previous) if held else (triple1 if option == 0 else triple2)
             for j in range(3):
                 candidate[j] = into_limits(previous[j] + wrap(triple[j] - previous[j]), lower[j], upper[j])
-            cost = candidate_cost(candidate, previous, lower, upper, True)
+            cost = candidate_cost(candidate, previous, lower, upper)
             if cost < best_cost:
                 best[:], best_cost = candidate, cost
-    return best, reached, short
+    return Trial(best, True, context.miss)
 
 
 _search_swivel = searcher(_spherical_solve)
 
 
 @kernel
-def _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel,
-                       elbow, wrist_target, zoom_rounds, refine_rounds):
-    """Angles (n,), reached, distance and reach [m] with the wrist at `previous`; the swivel
-    (and elbow side) searched where not given and the default fails."""
-    line, upper_arm, forearm, bends, distance, bounds = _spherical_reach(axes, origins, tool, centre, zero, e,
-                                                                         point, previous, wrist_target)
-    reached = within(bounds, distance)
-    psi = _default_swivel(axes, origins, tool, centre, e, line, previous, given, swivel, elbow)
+def _spherical_attempt(sample, previous, rounds):
+    """The sample's `Attempt` from previous (n,) [rad], the wrist held there; the swivel (and elbow
+    side) searched, as far as `rounds` (`reach.SearchRounds`) say, where not given and the
+    default fails."""
+    reach = _point_reach(sample, previous)
+    reached = within(reach.bounds, reach.distance)
+    psi = _default_swivel(sample, reach.line, previous)
     if not reached:  # no swivel changes the reach; the angles do not matter
-        return previous.copy(), reached, distance, bounds
-    thetas, rotations = _elbow_links(axes, e, upper_arm, forearm, line, bends, previous)
-    context = (axes, lower, upper, e, line, thetas, rotations, previous, reached, miss(bounds, distance))
-    angles = _spherical_solve(context, psi)[0]
-    if not math.isnan(swivel) and elbow != FREE:  # nothing to search
-        return angles, reached, distance, bounds
-    if math.isnan(swivel):
+        return Attempt(previous.copy(), reached, reach.distance, reach.bounds)
+    thetas, rotations = _elbow_links(sample.arm.axes, sample.elbow, reach, previous)
+    context = SwivelContext(sample.arm, sample.elbow, reach.line, thetas, rotations, previous,
+                            miss(reach.bounds, reach.distance))
+    first = _spherical_solve(context, psi)
+    if sample.swivel_given and sample.side != FREE:  # nothing to search
+        return Attempt(first.angles, reached, reach.distance, reach.bounds)
+    if not sample.swivel_given:
         values = evenly_spaced(psi, 2.0 * math.pi, SWIVEL_SEARCH)
     else:  # the swivel given, the elbow side free
         values = np.array([psi + math.pi])
-    angles = _search_swivel(context, angles, reached, previous, lower, upper, values, zoom_rounds, refine_rounds)[0]
-    return angles, reached, distance, bounds
+    found = _search_swivel(context, first, previous, sample.arm.lower, sample.arm.upper, values, rounds)
+    return Attempt(found.angles, reached, reach.distance, reach.bounds)
 
 
 @kernel
 def _wrist_solve(context, value):
-    """`_spherical_attempt` (coarse) with the first wrist joint at `value` [rad]."""
-    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
-    start = previous.copy()
-    start[e + 1] = value
-    angles, hit, distance, bounds = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, point,
-                                                       start, given, swivel, elbow, False, 0, 0)
-    return angles, hit, miss(bounds, distance)
+    """The `Trial` of the first wrist joint at `value` [rad]: `_spherical_attempt`, coarse."""
+    start = context.previous.copy()
+    start[context.sample.elbow + 1] = value
+    attempt = _spherical_attempt(context.sample, start, SearchRounds(0, 0))
+    return Trial(attempt.angles, attempt.reached, miss(attempt.bounds, attempt.distance))
 
 
 @kernel
 def _wrist_bound(context, value):
     """Every candidate with the first wrist joint at `value` (or a 2π copy) is at least this far from
     `previous`."""
-    axes, origins, tool, lower, upper, centre, zero, e, point, previous, given, swivel, elbow = context
-    return wrap(value - previous[e + 1]) ** 2
+    return wrap(value - context.previous[context.sample.elbow + 1]) ** 2
 
 
 _search_wrist = searcher(_wrist_solve, _wrist_bound)
 
 
 @kernel
-def solve_points(axes, origins, tool, lower, upper, centre, zero, e, points, previous, given, swivels, elbow,
-                   wrist_target):
-    """Per sample: angles (S, n), reached (S,), distance (S,) and reach (S, 2) [m] to report; and
-    whether every sample is reached within the limits. swivels: (S,) or (1,) for all [rad], NaN: free."""
+def _nearest_miss(sample, previous, grid, held):
+    """The (distance [m], reach bounds) to report of a sample no wrist reaches: of the first wrist
+    joint at each value of `grid` and straight (0, where within its limits), the one missing the
+    point least (the `held` attempt's if none is nearer than infinity)."""
+    wrist, arm = sample.elbow + 1, sample.arm
+    straight = 1 if arm.lower[wrist] < 0.0 < arm.upper[wrist] else 0
+    best, distance, bounds = np.inf, held.distance, held.bounds
+    for i in range(grid.shape[0] + straight):
+        start = previous.copy()
+        start[wrist] = grid[i] if i < grid.shape[0] else 0.0
+        tried = _point_reach(sample, start)
+        short = miss(tried.bounds, tried.distance)
+        if short < best:
+            best, distance, bounds = short, tried.distance, tried.bounds
+    return distance, bounds
+
+
+@kernel
+def _solve_sample(sample, previous):
+    """One sample's `Attempt` from previous (n,) [rad], the first wrist joint searched too for a tool
+    target where the held one fails (then distance and reach: those of the wrist missing least)."""
+    arm, wrist = sample.arm, sample.elbow + 1
+    free_wrist = not sample.wrist and wrist < arm.axes.shape[0]
+    # with a free wrist, narrow swivel windows of the held wrist are zoomed into only if bending
+    # the wrist finds nothing (the zoom costs more than the wrist search)
+    held = _spherical_attempt(sample, previous, SearchRounds(0 if free_wrist else ZOOM_ROUNDS, REFINE_ROUNDS))
+    if not free_wrist:
+        return held
+    grid = np.linspace(arm.lower[wrist], arm.upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
+    start = Trial(held.angles, held.reached, miss(held.bounds, held.distance))
+    found = _search_wrist(WristContext(sample, previous), start, previous, arm.lower, arm.upper, grid,
+                          SearchRounds(1, 1))
+    angles, reached = found.angles, found.reached
+    if held.reached and outside_limits(angles, arm.lower, arm.upper):
+        zoomed = _spherical_attempt(sample, previous, SearchRounds(ZOOM_ROUNDS, REFINE_ROUNDS)).angles
+        if not outside_limits(zoomed, arm.lower, arm.upper):
+            angles, reached = zoomed, True
+    if reached:
+        return Attempt(angles, reached, held.distance, held.bounds)
+    distance, bounds = _nearest_miss(sample, previous, grid, held)
+    return Attempt(angles, reached, distance, bounds)
+
+
+def solve_points(arm: ArmGeometry, centre: np.ndarray, zero: np.ndarray, elbow: int, request: PositionRequest
+                 ) -> PositionSolution:
+    """A `reach.PositionRequest` on an arm of shoulder centre (3,) [m], joint positions at zero
+    angles (n, 3) [m] and elbow joint `elbow`; a `reach.PositionSolution` (distance, reach: from
+    the shoulder centre)."""
+    return PositionSolution(*_solve_points_fields(tuple(arm), centre, zero, elbow, tuple(request)))
+
+
+@kernel
+def _solve_points_fields(arm, centre, zero, elbow, request):
+    """`_solve_points` on and to plain tuples (see `compiled`: entry kernels)."""
+    return _solve_points(ArmGeometry(*arm), centre, zero, elbow, PositionRequest(*request))[:]
+
+
+@kernel
+def _solve_points(arm, centre, zero, elbow, request):
+    points, previous = request.points, request.previous
     count, n = previous.shape
-    ok = True
-    wrist = e + 1
+    valid, points_finite, previous_finite = True, True, True
     angles, reached, distance, bounds = np.empty((count, n)), np.empty(count, np.bool_), np.empty(count), \
         np.empty((count, 2))
     for s in range(count):
-        if not (finite(points[s]) and finite(previous[s])):  # not ok: the caller words the error
+        point_finite, start_finite = finite(points[s]), finite(previous[s])
+        points_finite, previous_finite = points_finite and point_finite, previous_finite and start_finite
+        if not (point_finite and start_finite):  # not solved: the caller words the error
             angles[s], reached[s], distance[s], bounds[s] = np.nan, False, 0.0, 0.0
-            ok = False
+            valid = False
             continue
-        swivel = swivels[s] if swivels.shape[0] > 1 else swivels[0]
-        free_wrist = not wrist_target and wrist < n
-        # with a free wrist, narrow swivel windows of the held wrist are zoomed into only if bending
-        # the wrist finds nothing (the zoom costs more than the wrist search)
-        solved, hit, far, reach = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, points[s],
-                                                     previous[s], given, swivel, elbow, wrist_target,
-                                                     0 if free_wrist else ZOOM_ROUNDS, REFINE_ROUNDS)
-        if free_wrist:  # the wrist may bend where the held one fails
-            context = (axes, origins, tool, lower, upper, centre, zero, e, points[s], previous[s], given, swivel, elbow)
-            grid = np.linspace(lower[wrist], upper[wrist], WRIST_SEARCH)  # evenly spaced: zoomable
-            held_reached = hit
-            solved, hit = _search_wrist(context, solved, hit, previous[s], lower, upper, grid, 1, 1)
-            if held_reached and outside_limits(solved, lower, upper):
-                zoomed = _spherical_attempt(axes, origins, tool, lower, upper, centre, zero, e, points[s],
-                                            previous[s], given, swivel, elbow, False, ZOOM_ROUNDS, REFINE_ROUNDS)[0]
-                if not outside_limits(zoomed, lower, upper):
-                    solved, hit = zoomed, True
-            if not hit:  # report the nearest miss over the wrist grid and straight
-                best = np.inf
-                straight = 1 if lower[wrist] < 0.0 < upper[wrist] else 0
-                for i in range(WRIST_SEARCH + straight):
-                    start = previous[s].copy()
-                    start[wrist] = grid[i] if i < WRIST_SEARCH else 0.0
-                    tried = _spherical_reach(axes, origins, tool, centre, zero, e, points[s], start, False)
-                    short = miss(tried[5], tried[4])
-                    if short < best:
-                        best, far, reach = short, tried[4], tried[5]
-        angles[s], reached[s], distance[s] = solved, hit, far
-        bounds[s, 0], bounds[s, 1] = reach
-        ok = ok and hit and not outside_limits(solved, lower, upper)
-    return angles, reached, distance, bounds, ok
+        swivel = request.parameter[s] if request.parameter.shape[0] > 1 else request.parameter[0]
+        sample = SphericalSample(arm, vec3(centre), zero, elbow, vec3(points[s]), request.from_previous,
+                                 request.parameter_given, swivel, request.elbow, request.wrist)
+        solved = _solve_sample(sample, previous[s])
+        angles[s], reached[s], distance[s] = solved.angles, solved.reached, solved.distance
+        bounds[s, 0], bounds[s, 1] = solved.bounds
+        valid = valid and solved.reached and not outside_limits(solved.angles, arm.lower, arm.upper)
+    return PositionSolution(angles, reached, distance, bounds, valid, points_finite, previous_finite)

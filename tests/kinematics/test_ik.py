@@ -18,7 +18,7 @@ from armctl.errors import JointLimitError, PlanningError, ShapeError, Unreachabl
 from armctl.kinematics.group_ik import davenport_branches
 from armctl.kinematics.arm import GIMBAL_TOLERANCE, Arm
 from armctl.kinematics.position_ik import position_layout
-from armctl.kinematics.reach import DOWN_ONLY, UP_ONLY
+from armctl.kinematics.reach import DOWN_ONLY, UP_ONLY, PositionRequest
 
 
 def wrap(angle):
@@ -378,15 +378,14 @@ def _best_over_a_fine_grid(arm: Arm, point, previous, count: int = 720) -> float
     layout = position_layout(arm)
     values = np.linspace(-np.pi, np.pi, count, endpoint=False)
     points, starts = np.repeat(point[None], count, 0), np.repeat(previous[None], count, 0)
-    fixed = (arm.axes, arm.origins, arm.tool, arm.lower, arm.upper)
     best = np.inf
     for side in (UP_ONLY, DOWN_ONLY):
+        request = PositionRequest(points, starts, True, True, values, side, False)
         if layout.kind == "planar":
-            angles, reached = planar_ik.solve_points(*fixed, layout.zero, points, starts, True, side, False, True,
-                                                     values)[:2]
+            solution = planar_ik.solve_points(arm._geometry, layout.zero, request)
         else:
-            angles, reached = spherical_ik.solve_points(*fixed, layout.centre, layout.zero, layout.elbow, points,
-                                                        starts, True, values, side, False)[:2]
+            solution = spherical_ik.solve_points(arm._geometry, layout.centre, layout.zero, layout.elbow, request)
+        angles, reached = solution.angles, solution.reached
         valid = reached & np.all((angles >= arm.lower) & (angles <= arm.upper), axis=-1)
         if valid.any():
             best = min(best, float(np.min(np.sum((angles[valid] - previous) ** 2, axis=-1))))
