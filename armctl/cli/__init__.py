@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
 
 from armctl import __version__
 
@@ -30,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="armctl",
         description="Drive a Dynamixel robot arm through orientation waypoints "
         "(slerp planning, closed-form IK, MuJoCo simulation).",
-        epilog="exit codes: 0 success, 1 runtime fault (motion stopped safely), 2 bad input",
+        epilog="exit codes: 0 success, 1 runtime fault (motion stopped safely), 2 bad input, "
+               "70 internal error (a bug in armctl)",
     )
     parser.add_argument("--version", action="version", version=f"armctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -55,6 +57,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # Ctrl-C before anything moved (a running arm is stopped by `run`)
         print("armctl: interrupted", file=sys.stderr)
         return 1
+    except Exception as error:  # noqa: BLE001 — anything uncaught is our bug, not the user's input
+        traceback.print_exc()
+        print(f"armctl: internal error: {type(error).__name__}: {error}\n"
+              "armctl: this is a bug in armctl; please report it with the lines above", file=sys.stderr)
+        from armctl.cli.common import EXIT_INTERNAL
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

@@ -9,11 +9,13 @@ from pathlib import Path
 
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import WaypointFile, load_waypoints
+from armctl.config.yamltree import UnreadableFile
 from armctl.resources import data_dir
 from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError
 from armctl.kinematics.compiled import compile_notice
 
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERNAL = 70  # EX_SOFTWARE (sysexits.h): an uncaught exception, a bug in armctl
 DEMO_SUFFIX = ".yaml"
 
 
@@ -41,7 +43,14 @@ def load_job(waypoints: str, arm_override: str | None):
     if arm_name is None:
         raise ConfigError(ConfigProblem(str(job.path), None, "arm",
                                         "the file names no arm; add `arm: <file or preset>` or pass --arm"))
-    return job, load_arm(find_arm(arm_name))
+    try:
+        return job, load_arm(find_arm(arm_name))
+    except UnreadableFile as e:  # the file's `arm:` line named it: say so there
+        if arm_override:
+            raise
+        problem = e.problems[0]
+        raise ConfigError(ConfigProblem(str(job.path), job.arm_line, "arm",
+                                        f"{problem.file}: {problem.message}")) from None
 
 
 def says_when_compiling(command):

@@ -104,6 +104,8 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     top.finish()
     waypoints = [_waypoint(i, node, unit, problems) for i, node in enumerate(items)]
     _check_times(waypoints, problems)
+    if arm not in (None, INVALID) and "\0" in arm:
+        arm = problems.add(arm_node, "the path contains a null byte")
     problems.raise_if_any()
     if arm is not None and _looks_like_path(arm):
         arm = str((path.parent / arm).resolve())

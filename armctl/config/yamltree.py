@@ -16,12 +16,21 @@ Typical use::
     problems.raise_if_any()                    # ConfigError with all problems, by line
 
 A converter is a callable ``(node, problems) -> value | INVALID``.
+
+Hostile files cannot crash, hang or exhaust the reader: it refuses, each with its line where
+there is one, a file over MAX_FILE_BYTES, one that is not a regular file, bytes that are not
+UTF-8, characters YAML cannot hold, nesting deeper than MAX_DEPTH, aliases (and `<<` merges)
+that expand to more than MAX_NODES nodes or refer to themselves, and numbers beyond
+MAX_MAGNITUDE; a scalar that fails to construct (`!!float x`, `2001-02-30`) is a value no
+converter accepts.
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import os
+import stat
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,6 +57,12 @@ class _Invalid:
 
 INVALID: Any = _Invalid()
 
+MAX_FILE_BYTES = 10 * 2 ** 20  # a config file is at most 10 MiB
+MAX_DEPTH = 64  # nested lists and mappings, aliases expanded
+MAX_NODES = 100_000  # nodes of a file with every alias and merge expanded
+MAX_MAGNITUDE = 1e9  # a number (in its field's unit) is at most this large
+_LONGEST_SHOWN = 40  # characters of a value quoted in a message
+
 
 class _Tagged:
     """A scalar with a tag the safe loader does not know (`!thing 3`): no converter accepts it."""
@@ -57,6 +72,25 @@ class _Tagged:
 
     def __repr__(self) -> str:
         return f"a value tagged {self.tag}"
+
+
+class _Unreadable:
+    """A scalar whose tag the safe loader knows but whose text it cannot construct
+    (`!!float x`, the implicit timestamp `2001-02-30`): no converter accepts it."""
+
+    def __init__(self, text: str, tag: str):
+        self.text, self.kind = text, tag.rsplit(":", 1)[-1]
+
+    def __repr__(self) -> str:
+        hint = "; quote it to mean text" if self.kind == "timestamp" else ""  # `name: 2001-02-30`
+        return f"{_shorten(repr(self.text))} (read as a {self.kind}, but not a valid one{hint})"
+
+
+def _shorten(shown: str) -> str:
+    """A value's text for a message, cut to _LONGEST_SHOWN characters."""
+    if len(shown) <= _LONGEST_SHOWN:
+        return shown
+    return f"{shown[:_LONGEST_SHOWN - 10]}…{shown[-5:]} ({len(shown)} characters)"
 
 
 @dataclass(frozen=True)
@@ -88,6 +122,8 @@ class Node:
             return yaml.constructor.SafeConstructor().construct_object(self.yaml, deep=True)
         except yaml.constructor.ConstructorError:
             return _Tagged(self.yaml.tag)
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError):
+            return _Unreadable(self.yaml.value, self.yaml.tag)  # PyYAML's constructors raise all of these
 
     def describe(self) -> str:
         """What the node holds, for "got ..." in messages: 'abc', 12, true, null, a list of 2."""
@@ -100,7 +136,9 @@ class Node:
             return "true" if value else "false"
         if value is None:
             return "nothing (null)"
-        return repr(value) if isinstance(value, (str, _Tagged)) else str(value)
+        if isinstance(value, (_Tagged, _Unreadable)):
+            return repr(value)
+        return _shorten(repr(value) if isinstance(value, str) else str(value))
 
     def child(self, key: str | int, node: yaml.Node) -> Node:
         """A node below this one: `key` a mapping key or a list index."""
@@ -150,10 +188,72 @@ class Problems:
             raise ConfigError(sorted(self.found, key=lambda p: -1 if p.line is None else p.line))
 
 
+class UnreadableFile(ConfigError):
+    """A config file that cannot be read at all (missing, not a regular file, too large, a path
+    with a null byte): the problem is its path's, so whoever named the path may say where."""
+
+
+class _Refused(Exception):
+    """A bound of `_BoundedLoader` exceeded at a mark."""
+
+    def __init__(self, mark, message: str):
+        super().__init__(message)
+        self.mark = mark
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe composer, refusing nesting deeper than MAX_DEPTH and more than MAX_NODES
+    nodes, both counted with aliases expanded, and an alias inside the node it names."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self._open = 0  # nodes being composed (the composer's recursion depth)
+        self._sizes: dict[int, tuple[int, int]] = {}  # id(node) -> (nodes, height), aliases expanded
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent):
+            named = self.anchors.get(event.anchor)
+            if named is not None and id(named) not in self._sizes:
+                raise _Refused(event.start_mark, f"the alias *{event.anchor} is inside the node it names "
+                                                 "(a recursive alias)")
+            return super().compose_node(parent, index)  # an undefined alias: the composer's own error
+        self._open += 1
+        if self._open > MAX_DEPTH:
+            raise _Refused(event.start_mark, f"nested deeper than {MAX_DEPTH} levels")
+        node = super().compose_node(parent, index)
+        self._open -= 1
+        if isinstance(node, yaml.ScalarNode):
+            children = []
+        elif isinstance(node, yaml.SequenceNode):
+            children = node.value
+        else:
+            children = [part for pair in node.value for part in pair]
+        counted = [self._sizes[id(child)] for child in children]
+        size = 1 + sum(nodes for nodes, _ in counted)
+        height = 1 + max((h for _, h in counted), default=0)
+        if height > MAX_DEPTH:
+            raise _Refused(event.start_mark, f"nested deeper than {MAX_DEPTH} levels (aliases expanded)")
+        if size > MAX_NODES:
+            raise _Refused(event.start_mark, f"expands to more than {MAX_NODES} nodes through aliases "
+                                             f"or merges (at most {MAX_NODES})")
+        self._sizes[id(node)] = (size, height)
+        return node
+
+
 def parse_yaml(text: str, file: str) -> Node:
-    """YAML text -> its root node; ConfigError (one problem, with its line) on bad syntax."""
+    """YAML text -> its root node; ConfigError (one problem, with its line) on bad syntax or a
+    bound exceeded (see the module's docstring)."""
+    loader = None
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        loader = _BoundedLoader(text)  # its reader checks every character at once
+        root = loader.get_single_node()
+    except _Refused as e:
+        raise ConfigError(ConfigProblem(file, e.mark.line + 1, "", str(e))) from None
+    except yaml.reader.ReaderError as e:  # a character YAML cannot hold: its line, counted up to it
+        line = text.count("\n", 0, e.position) + 1
+        raise ConfigError(ConfigProblem(file, line, "", f"character #x{e.character:04x} is not allowed in YAML "
+                                                         "(not printable text)")) from None
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         line = mark.line + 1 if mark is not None else None
@@ -162,21 +262,44 @@ def parse_yaml(text: str, file: str) -> Node:
             since = f" started at line {e.context_mark.line + 1}" if e.context_mark else ""
             detail += f" ({e.context}{since})"
         raise ConfigError(ConfigProblem(file, line, "", f"YAML syntax error: {detail}")) from None
-    except yaml.YAMLError as e:  # e.g. a character YAML cannot hold
+    except yaml.YAMLError as e:
         raise ConfigError(ConfigProblem(file, None, "", f"YAML error: {e}")) from None
+    finally:
+        if loader is not None:
+            loader.dispose()
     if root is None:
         raise ConfigError(ConfigProblem(file, None, "", "the file is empty"))
     return Node(root)
 
 
 def read_yaml(path: str | Path) -> Node:
-    """A YAML file -> its root node; ConfigError if it cannot be read or parsed."""
+    """A YAML file -> its root node; UnreadableFile if it cannot be read, ConfigError if it
+    is not UTF-8 or cannot be parsed."""
+    file = str(path)
+
+    def unreadable(reason: str) -> UnreadableFile:
+        return UnreadableFile(ConfigProblem(file, None, "", f"cannot read the file: {reason}"))
+
+    if "\0" in file:
+        raise unreadable("its name contains a null byte")
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        reason = e.strerror if isinstance(e, OSError) and e.strerror else str(e)
-        raise ConfigError(ConfigProblem(str(path), None, "", f"cannot read the file: {reason}")) from None
-    return parse_yaml(text, str(path))
+        mode = os.stat(path).st_mode
+        if not stat.S_ISREG(mode):  # a device (/dev/zero), a directory, a FIFO that would block
+            raise unreadable("not a regular file")
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_FILE_BYTES + 1)
+    except OSError as e:
+        raise unreadable(e.strerror or str(e)) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise unreadable(f"larger than {MAX_FILE_BYTES // 2 ** 20} MiB (a config file is at most that)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        column = e.start - (data.rfind(b"\n", 0, e.start) + 1) + 1
+        raise ConfigError(ConfigProblem(file, line, "", f"not UTF-8 text: byte 0x{data[e.start]:02x} at column "
+                                                        f"{column} cannot be decoded")) from None
+    return parse_yaml(text, file)
 
 
 class Mapping:
@@ -291,19 +414,25 @@ def boolean(node: Node, problems: Problems) -> Any:
     return value if isinstance(value, bool) else problems.expected(node, "true or false")
 
 
+def _too_large(node: Node, problems: Problems) -> Any:
+    return problems.add(node, f"too large: {node.describe()} (at most {MAX_MAGNITUDE:g} in magnitude)")
+
+
 def integer(node: Node, problems: Problems) -> Any:
-    """An integer (not a bool, not 3.0)."""
+    """An integer (not a bool, not 3.0) within ±MAX_MAGNITUDE."""
     value = node.value
     if isinstance(value, int) and not isinstance(value, bool):
-        return value
+        return value if abs(value) <= MAX_MAGNITUDE else _too_large(node, problems)
     return problems.expected(node, "an integer")
 
 
 def number(node: Node, problems: Problems) -> Any:
-    """A finite int or float, as float."""
+    """A finite int or float within ±MAX_MAGNITUDE, as float."""
     value = node.value
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-        return float(value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and \
+            not (isinstance(value, float) and not math.isfinite(value)):
+        # ints compared as ints: a 400-digit one does not overflow
+        return float(value) if abs(value) <= MAX_MAGNITUDE else _too_large(node, problems)
     return problems.expected(node, "a finite number")
 
 

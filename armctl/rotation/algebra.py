@@ -10,11 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from armctl.errors import InputError, QuaternionError, ShapeError
-from armctl.rotation.checks import as_array, as_quaternion, broadcast_shapes, length, unit
+from armctl.rotation.checks import as_array, as_quaternion, as_real, broadcast_shapes, finite_length, length, scaled, unit
 from armctl.rotation.formulas import hamilton
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 IDENTITY.flags.writeable = False  # shared: a caller writing into it would change it for all
+LARGEST_EXPONENT = float(np.log(np.finfo(float).max))  # e^w overflows above this (709.78)
 
 
 def qmul(a, b) -> np.ndarray:
@@ -38,8 +39,8 @@ def conj(q) -> np.ndarray:
 
 
 def norm(q) -> np.ndarray:
-    """N(q) = sqrt(q* q), shape (...)."""
-    return length(as_quaternion(q))
+    """N(q) = sqrt(q* q), shape (...); a norm beyond the largest float raises InputError."""
+    return finite_length(as_quaternion(q, "q"), "q")
 
 
 def normalize(q) -> np.ndarray:
@@ -48,12 +49,16 @@ def normalize(q) -> np.ndarray:
 
 
 def inv(q) -> np.ndarray:
-    """Inverse q* / N(q)^2; equals q* for unit q."""
-    q = as_quaternion(q)
-    n = length(q)[..., None]
-    if (n == 0).any():
+    """Inverse q* / N(q)^2; equals q* for unit q. An inverse beyond the largest float (N(q) below
+    ~1e-308) raises QuaternionError."""
+    scale, rows = scaled(as_quaternion(q))  # q = scale · rows, 1 <= |rows| <= 2: q⁻¹ = rows* / |rows|² / scale
+    if (scale == 0).any():
         raise QuaternionError("quaternion: a zero quaternion has no inverse")
-    return conj(q) / n / n  # not / n², which over- or underflows first
+    with np.errstate(over="ignore"):
+        out = conj(rows) / np.einsum("...i,...i->...", rows, rows)[..., None] / scale[..., None]
+    if not np.isfinite(out).all():
+        raise QuaternionError("quaternion: its inverse overflows (its norm is below ~1e-308)")
+    return out
 
 
 def rotate(q, v) -> np.ndarray:
@@ -67,8 +72,11 @@ def rotate(q, v) -> np.ndarray:
 
 
 def qexp(q) -> np.ndarray:
-    """Exponential e^q = e^w (cos|v|, v/|v| sin|v|) of any quaternion (..., 4)."""
-    q = as_quaternion(q)
+    """Exponential e^q = e^w (cos|v|, v/|v| sin|v|) of any quaternion (..., 4) with w at most
+    LARGEST_EXPONENT (beyond it e^w overflows: InputError)."""
+    q = as_quaternion(q, "q")
+    if q.size and q[..., 0].max() > LARGEST_EXPONENT:
+        raise InputError(f"q: e^w overflows for w = {q[..., 0].max():.6g} (w must be at most {LARGEST_EXPONENT:.5g})")
     v = q[..., 1:]
     theta = length(v)
     scale = np.exp(q[..., 0])
@@ -82,25 +90,25 @@ def qlog(q) -> np.ndarray:
     For q = -|q| (a rotation by 2π) the axis is undefined and x is taken.
     """
     q = as_quaternion(q)
-    n = norm(q)
-    if (n == 0).any():
+    scale, rows = scaled(q)  # log|q| = log(scale) + log|rows|: finite for every finite non-zero q
+    if (scale == 0).any():
         raise QuaternionError("quaternion: the logarithm of zero is undefined")
-    v = q[..., 1:]
+    v = rows[..., 1:]
     s = length(v)
-    half = np.arctan2(s, q[..., 0])  # angle of q from the real axis, [0, pi]
-    # half / s without dividing by a tiny s: half = atan2(s, w), s/|q| = sin(half)
-    factor = np.divide(half, s, out=np.array(1.0 / n), where=s > 0)  # 0-d array for one q
-    vec = v * factor[..., None]
+    half = np.arctan2(s, rows[..., 0])  # angle of q from the real axis, [0, pi]
+    axis = np.divide(v, s[..., None], out=np.zeros_like(v), where=s[..., None] > 0)
+    vec = axis * half[..., None]
     undefined = (s == 0) & (q[..., 0] < 0)
     if undefined.any():
         vec = np.where(undefined[..., None], np.array([np.pi, 0.0, 0.0]), vec)
-    return np.concatenate([np.log(n)[..., None], vec], axis=-1)
+    log_norm = np.log(scale) + 0.5 * np.log(np.einsum("...i,...i->...", rows, rows))
+    return np.concatenate([log_norm[..., None], vec], axis=-1)
 
 
 def qpow(q, t) -> np.ndarray:
     """Fractional power q^t = exp(t log q) of a unit q: the rotation scaled to t times its angle."""
     q = unit(q)
-    t = np.asarray(t, dtype=float)
+    t = as_real(t, "t")
     broadcast_shapes(("q", q.shape[:-1]), ("t", t.shape))
     return qexp(t[..., None] * qlog(q))
 

@@ -11,21 +11,21 @@ import numpy as np
 
 from armctl.errors import InputError, ShapeError
 from armctl.rotation.algebra import qexp, qlog
-from armctl.rotation.checks import as_array, broadcast_shapes, length, unit
+from armctl.rotation.checks import as_array, as_real, broadcast_shapes, length, unit, unit_rows
+
+ROTATION_TOLERANCE = 1e-3  # how far RᵀR may be from I in `from_matrix` (a matrix typed to 4 decimals is ~2e-4 off)
 
 
 def from_axis_angle(axis, angle) -> np.ndarray:
     """(cos(α/2), u sin(α/2)) from axes (..., 3) (normalised) and angles (...) [rad]."""
     axis = as_array(axis, 3, "axis")
-    angle = np.asarray(angle, dtype=float)
+    angle = as_real(angle, "angle")
     broadcast_shapes(("axis", axis.shape[:-1]), ("angle", angle.shape))
-    size = length(axis)
-    if (size == 0).any():
-        raise ShapeError("axis: a zero vector has no direction")
+    direction = unit_rows(axis, "axis", "a zero vector has no direction")
     half = 0.5 * angle
     return np.concatenate(
-        [np.broadcast_to(np.cos(half)[..., None], np.broadcast_shapes(half.shape, size.shape) + (1,)),
-         axis * (np.sin(half) / size)[..., None]], axis=-1)
+        [np.broadcast_to(np.cos(half)[..., None], np.broadcast_shapes(half.shape, direction.shape[:-1]) + (1,)),
+         direction * np.sin(half)[..., None]], axis=-1)
 
 
 def to_axis_angle(q) -> tuple[np.ndarray, np.ndarray]:
@@ -59,10 +59,8 @@ def from_two_vectors(a, b) -> np.ndarray:
     """
     a, b = as_array(a, 3, "a"), as_array(b, 3, "b")
     broadcast_shapes(("a", a.shape[:-1]), ("b", b.shape[:-1]))
-    la, lb = length(a), length(b)
-    if (la == 0).any() or (lb == 0).any():
-        raise InputError("a, b: a zero vector has no direction")
-    a, b = np.broadcast_arrays(a / la[..., None], b / lb[..., None])
+    a, b = np.broadcast_arrays(unit_rows(a, "a", "a zero vector has no direction"),
+                               unit_rows(b, "b", "a zero vector has no direction"))
     q = np.concatenate([1.0 + np.einsum("...i,...i->...", a, b)[..., None], np.cross(a, b)], axis=-1)
     opposite = q[..., 0] < 1e-12
     if opposite.any():  # a × (the basis axis least along a) is perpendicular to a
@@ -86,14 +84,14 @@ def to_matrix(q) -> np.ndarray:
 def from_matrix(matrix) -> np.ndarray:
     """Unit quaternions (w ≥ 0) from rotation matrices (..., 3, 3) (Shepperd's method).
 
-    A matrix that is not exactly orthonormal gives the quaternion of its nearest
-    rotation to first order; the result is always unit.
+    A matrix within ROTATION_TOLERANCE of orthonormal (RᵀR − I, largest entry) gives the
+    quaternion of its nearest rotation to first order; the result is always unit. Others, and
+    reflections (det < 0), raise InputError.
     """
-    m = np.asarray(matrix, dtype=float)
+    m = as_real(matrix, "matrix")
     if m.ndim < 2 or m.shape[-2:] != (3, 3):
         raise ShapeError(f"matrix: expected shape (..., 3, 3), got shape {m.shape}")
-    if not np.isfinite(m).all():
-        raise InputError("matrix: contains NaN or infinity")
+    _check_rotation(m)
     d0, d1, d2 = m[..., 0, 0], m[..., 1, 1], m[..., 2, 2]
     trace = d0 + d1 + d2
     # four candidates, each exact where its pivot (4w², 4x², 4y², 4z²) is largest
@@ -111,3 +109,16 @@ def from_matrix(matrix) -> np.ndarray:
     q = np.take_along_axis(cand, pivot[..., None, None], axis=-2)[..., 0, :]
     q = q / np.sqrt(np.einsum("...i,...i->...", q, q))[..., None]
     return np.where(q[..., :1] < 0, -q, q)
+
+
+def _check_rotation(m: np.ndarray) -> None:
+    """InputError unless every matrix (..., 3, 3) is a rotation within ROTATION_TOLERANCE."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        off = np.abs(np.swapaxes(m, -1, -2) @ m - np.eye(3)).max(axis=(-2, -1))
+    worst = float(np.max(np.where(np.isfinite(off), off, np.inf))) if off.size else 0.0
+    if worst > ROTATION_TOLERANCE:
+        raise InputError(f"matrix: not a rotation matrix: RᵀR differs from the identity by up to {worst:.3g} "
+                         f"(at most {ROTATION_TOLERANCE:g})")
+    det = np.linalg.det(m)
+    if det.size and det.min() < 0:
+        raise InputError(f"matrix: a reflection (determinant {det.min():.3g}), not a rotation")

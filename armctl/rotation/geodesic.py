@@ -10,7 +10,7 @@ import numpy as np
 
 from armctl.errors import InputError, QuaternionError
 from armctl.rotation.algebra import conj, product, qpow
-from armctl.rotation.checks import as_array, broadcast_shapes, length, unit
+from armctl.rotation.checks import as_array, as_real, broadcast_shapes, length, unit
 from armctl.rotation.sphere import arc_angle, geometric_slerp
 
 
@@ -47,7 +47,7 @@ def slerp(q0, q1, t, *, shortest: bool = True, form: str = "geometric") -> np.nd
         raise InputError(f"slerp form must be one of {', '.join(SLERP_FORMS)}; got {form!r}")
     # finiteness and zero norms are checked row by row on the way (cheaply, from the norms)
     q0, q1 = as_array(q0, 4, "q0", finite=False), as_array(q1, 4, "q1", finite=False)
-    t = np.asarray(t, dtype=float)
+    t = as_real(t, "t", finite=False)
     shape = broadcast_shapes(("q0", q0.shape[:-1]), ("q1", q1.shape[:-1]), ("t", t.shape))
     low, high = (t.min(), t.max()) if t.size else (0.0, 1.0)
     if not (np.isfinite(low) and np.isfinite(high)):
@@ -59,6 +59,8 @@ def slerp(q0, q1, t, *, shortest: bool = True, form: str = "geometric") -> np.nd
     q0, q1 = unit(q0, "q0"), unit(q1, "q1")
     if shortest:
         q1 = _near_side(q0, q1)
+    else:  # as the geometric form: at the antipode the direction of the arc is undefined
+        _refuse_opposite(arc_angle(q0, q1), None)
     if form == "local":
         out = product(q0, qpow(product(conj(q0), q1), t))
     elif form == "local-reverse":

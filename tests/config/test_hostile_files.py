@@ -1,0 +1,144 @@
+"""Hostile config files: every one is a ConfigError with `file:line: field: message` (exit 2 from
+the CLI), never a crash, a hang or a memory blow-up; and a fuzz test over the shipped files."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from armctl.config import load_arm, load_waypoints
+from armctl.config.yamltree import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
+from armctl.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+ARM = ROOT / "configs" / "arms" / "armctl-4.yaml"
+HEAD = f"arm: {ARM}\nunits: deg\nwaypoints:\n  - name: a\n    time: 0\n    elbow: {{angle: 0}}\n"
+
+
+def waypoint(**fields: str) -> str:
+    """HEAD plus a second waypoint with these fields (YAML text each)."""
+    return HEAD + "  - name: b\n" + "".join(f"    {key}: {value}\n" for key, value in fields.items())
+
+
+def problem_of(tmp_path: Path, text: str | bytes, loader=load_waypoints) -> str:
+    path = tmp_path / "file.yaml"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(ConfigError) as caught:
+        loader(path)
+    return str(caught.value)
+
+
+BOMB = "".join(f"&m{i} " + ("{a: 1}" if i == 0 else "{<<: [" + ", ".join([f"*m{i - 1}"] * 10) + "]}") + ", "
+               for i in range(9))
+
+
+@pytest.mark.parametrize("text, where, message", [
+    (waypoint(duration="1", elbow="{angle: 1" + "0" * 400 + "}"), ":9: waypoints[1].elbow.angle",
+     r"too large: 10000.*\(401 characters\) \(at most 1e\+09"),
+    (HEAD + "  - name: 2001-02-30\n    duration: 1\n", ":7: waypoints[1].name",
+     r"'2001-02-30' \(read as a timestamp, but not a valid one; quote it to mean text\)"),
+    (waypoint(duration="!!float x"), ":8: waypoints[1].duration", r"'x' \(read as a float, but not a valid one\)"),
+    (waypoint(duration="!!float ''"), ":8: waypoints[1].duration", r"'' \(read as a float"),
+    (waypoint(duration="!!timestamp 2001"), ":8: waypoints[1].duration", r"'2001' \(read as a timestamp"),
+    (waypoint(duration="!!bool maybe"), ":8: waypoints[1].duration", r"'maybe' \(read as a bool"),
+    (waypoint(hold="1.0e+300"), ":8: waypoints[1].hold", r"too large: 1e\+300"),
+    (HEAD.replace("waypoints:\n", "waypoints: " + "[" * 500 + "]" * 500 + "\nx:\n"), ":3:",
+     f"nested deeper than {MAX_DEPTH} levels"),
+    (HEAD + "  - &a {<<: *a, elbow: {angle: 0}}\n", ":7:", r"the alias \*a is inside the node it names"),
+    (HEAD + f"  - [{BOMB}]\n", ":7:", f"expands to more than {MAX_NODES} nodes"),
+    ("? [a]\n: 1\n" + HEAD, ":1:", "expected text keys, got a list of 1"),
+    (HEAD.encode() + b"  - name: caf\xe9\n", ":7:", "not UTF-8 text: byte 0xe9 at column 14"),
+    (HEAD.encode() + b"  - name: a\x00\n", ":7:", "character #x0000 is not allowed in YAML"),
+    ('arm: "a/\\0.yaml"\n' + HEAD.split("\n", 1)[1], ":1: arm", "the path contains a null byte"),
+])
+def test_hostile_waypoint_file_is_a_config_error_with_its_line(tmp_path, text, where, message):
+    said = problem_of(tmp_path, text).splitlines()
+    assert any(line.startswith(f"{tmp_path / 'file.yaml'}{where}") and re.search(message, line) for line in said), said
+
+
+def test_a_shallow_alias_expanding_deep_is_refused(tmp_path):
+    deep = "[" * 40 + "1" + "]" * 40
+    said = problem_of(tmp_path, HEAD + f"x: &d {deep}\ny: [[[[[[[[[[[[[[[[[[[[[[[[[[[[*d]]]]]]]]]]]]]]]]]]]]]]]]]]]\n")
+    assert f"nested deeper than {MAX_DEPTH} levels (aliases expanded)" in said
+
+
+def test_arm_file_numbers_out_of_range_are_refused_at_load(tmp_path):
+    text = ARM.read_text().replace("axis: [0, 0, 1]", "axis: [0, 1.0e+308, 1.0e+308]", 1)
+    said = problem_of(tmp_path, text, load_arm)
+    assert re.search(r"file\.yaml:\d+: joints\[0\]\.axis\[1\]: too large: 1e\+308", said), said
+
+
+@pytest.mark.parametrize("target, reason", [
+    ("/dev/zero", "not a regular file"),
+    ("{tmp}", "not a regular file"),
+    ("{tmp}/nothere.yaml", "No such file or directory"),
+    ("{tmp}/huge.yaml", f"larger than {MAX_FILE_BYTES // 2 ** 20} MiB"),
+])
+def test_unreadable_arm_file_is_said_at_the_arm_line(tmp_path, target, reason):
+    (tmp_path / "huge.yaml").write_bytes(b"#" * (MAX_FILE_BYTES + 1))
+    target = target.format(tmp=tmp_path)
+    job = tmp_path / "job.yaml"
+    job.write_text(f"units: deg\narm: {target}\n" + HEAD.split("\n", 2)[2])
+    run = subprocess.run([sys.executable, "-m", "armctl", "check", str(job)], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 2, run.stderr
+    assert f"{job}:2: arm: {target}: cannot read the file: {reason}" in run.stderr
+    assert "Traceback" not in run.stderr
+
+
+def test_an_uncaught_exception_is_exit_70_not_1():
+    run = subprocess.run([sys.executable, "-c", "import sys; from armctl import cli; "
+                          "import armctl.cli.check as c; c.run = lambda args: 1 / 0; "
+                          "sys.exit(cli.main(['check', 'armctl-4']))"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 70, run.stderr
+    assert "armctl: internal error: ZeroDivisionError" in run.stderr
+
+
+# -- fuzz: mutated copies of the shipped arm and waypoint files -------------------------------
+
+SHIPPED = sorted((ROOT / "configs").rglob("*.yaml"))
+NASTY = ["", "~", "[", "]", "{", "}", ":", "- ", "&x ", "*x", "<<: ", "!!float ", "!!int x", "1e999", "-.inf",
+         ".nan", "1.0e+400", "9" * 30, "5e-324", "2001-02-30", "\t", "\x00", "é", "'", '"', "#", "? ", "|", ">",
+         "null", "true", "[[[[[[[[[[[[[[[[[[[[", "0x1F", "0o17", "1_000"]
+
+
+@st.composite
+def mutated(draw) -> tuple[Path, str]:
+    source = draw(st.sampled_from(SHIPPED))
+    lines = source.read_text().splitlines(keepends=True)
+    for _ in range(draw(st.integers(1, 4))):
+        i = draw(st.integers(0, len(lines) - 1))
+        action = draw(st.sampled_from(["delete", "duplicate", "insert", "truncate"]))
+        if action == "delete":
+            del lines[i]
+        elif action == "duplicate":
+            lines.insert(i, lines[i])
+        elif action == "truncate":
+            lines[i] = lines[i][:draw(st.integers(0, len(lines[i])))]
+        else:
+            at = draw(st.integers(0, len(lines[i])))
+            lines[i] = lines[i][:at] + draw(st.sampled_from(NASTY)) + lines[i][at:]
+        if not lines:
+            lines = [""]
+    return source, "".join(lines)
+
+
+@given(mutated())
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_fuzzed_shipped_files_load_or_say_where(tmp_path, case):
+    source, text = case
+    path = tmp_path / source.name
+    path.write_text(text)
+    loader = load_arm if source.parent.name == "arms" else load_waypoints
+    try:
+        loader(path)
+    except ConfigError as error:
+        for problem in error.problems:
+            assert problem.file == str(path) or problem.file.endswith(".yaml"), problem
+            assert problem.message, problem
+            assert problem.line is not None or problem.message in ("the file is empty",) or problem.field, problem
