@@ -83,6 +83,11 @@ class HardwareError(ArmctlError):
     """A fault of the bus, a servo or the simulation; motion has been stopped."""
 
 
+class SetupError(HardwareError):
+    """A setup problem found before anything moved: a port that does not exist, is busy or may
+    not be opened, a display or renderer that is missing. The command line exits 2 for it."""
+
+
 class ServoError(HardwareError):
     """A servo reported a hardware error; carries its id and the decoded bit names."""
 

@@ -31,7 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="armctl",
         description="Drive a Dynamixel robot arm through orientation waypoints "
         "(slerp planning, closed-form IK, MuJoCo simulation).",
-        epilog="exit codes: 0 success, 1 runtime fault (motion stopped safely), 2 bad input, "
+        epilog="exit codes: 0 success; 1 started and then stopped (fault, interruption, lost bus) or the bus "
+               "differs from the arm file; 2 bad input or a setup problem found before anything moved; "
                "70 internal error (a bug in armctl)",
     )
     parser.add_argument("--version", action="version", version=f"armctl {__version__}")
@@ -58,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
         print("armctl: interrupted", file=sys.stderr)
         return 1
     except Exception as error:  # noqa: BLE001 — anything uncaught is our bug, not the user's input
+        print(f"armctl: internal error: {type(error).__name__}: {error} (a bug in armctl: please report it "
+              "with the traceback below)", file=sys.stderr, flush=True)
         traceback.print_exc()
-        print(f"armctl: internal error: {type(error).__name__}: {error}\n"
-              "armctl: this is a bug in armctl; please report it with the lines above", file=sys.stderr)
         from armctl.cli.common import EXIT_INTERNAL
         return EXIT_INTERNAL
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, find_waypoints, load_job
+from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, find_waypoints, load_job, setup_logging
 from armctl.config.arm_file import load_arm
 from armctl.config.yamltree import read_yaml
 from armctl.errors import ArmctlError, ConfigError
@@ -47,6 +47,7 @@ def check_file(name: str, arm_override: str | None = None) -> list[str]:
 
 @says_when_compiling
 def run(args) -> int:
+    setup_logging()
     bad = 0
     for name in args.files:
         problems = check_file(name, args.arm)

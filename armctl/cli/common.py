@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -11,7 +12,7 @@ from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import WaypointFile, load_waypoints
 from armctl.config.yamltree import UnreadableFile
 from armctl.resources import data_dir
-from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError
+from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError, InputError, SetupError
 from armctl.kinematics.compiled import compile_notice
 
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
@@ -53,6 +54,20 @@ def load_job(waypoints: str, arm_override: str | None):
                                         f"{problem.file}: {problem.message}")) from None
 
 
+def check_output_path(option: str, path: str | None) -> None:
+    """InputError unless `path` (an output file of `option`) can be written: checked before any work."""
+    if path is None:
+        return
+    target = Path(path)
+    folder = target.parent if str(target.parent) else Path(".")
+    if target.is_dir():
+        raise InputError(f"{option} {path}: is a folder; give a file name")
+    if not folder.is_dir():
+        raise InputError(f"{option} {path}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise InputError(f"{option} {path}: not writable (permission denied)")
+
+
 def says_when_compiling(command):
     """A command's `run` that says on stderr when it has to compile the kinematics kernels, and
     how long that took (a first job after an install that could not compile them ahead)."""
@@ -65,10 +80,17 @@ def says_when_compiling(command):
     return run
 
 
+class _LowerCaseLevels(logging.Formatter):
+    """'armctl: warning: ...', 'armctl: error: ...': the level as people write it."""
+
+    def formatMessage(self, record: logging.LogRecord) -> str:
+        return self._style._fmt % {**record.__dict__, "levelname": record.levelname.lower()}
+
+
 def setup_logging(verbose: bool = False) -> None:
     """Library warnings (e.g. a quaternion normalised) go to stderr as `armctl: warning: ...`."""
     handler = logging.StreamHandler(sys.stderr)
-    handler.setFormatter(logging.Formatter("armctl: %(levelname)s: %(message)s"))
+    handler.setFormatter(_LowerCaseLevels("armctl: %(levelname)s: %(message)s"))
     root = logging.getLogger("armctl")
     root.handlers[:] = [handler]
     root.setLevel(logging.INFO if verbose else logging.WARNING)
@@ -76,7 +98,10 @@ def setup_logging(verbose: bool = False) -> None:
 
 
 def report(error: BaseException) -> int:
-    """Print an error for people; its exit code (2 bad input, 1 fault)."""
+    """Print an error for people; its exit code (2 bad input or a setup problem, 1 fault)."""
+    if isinstance(error, SetupError):
+        print(f"armctl: {error}; nothing was moved", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if isinstance(error, HardwareError):
         print(f"armctl: fault: {error}", file=sys.stderr)
         return EXIT_FAULT

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, load_job, report, setup_logging
+from armctl.cli.common import (EXIT_BAD_INPUT, EXIT_OK, check_output_path, load_job, report, says_when_compiling,
+                               setup_logging)
 from armctl.errors import ArmctlError
 
 NAME = "plan"
@@ -99,6 +100,8 @@ def write_plot(result, path: str) -> None:
 def run(args) -> int:
     setup_logging(args.verbose)
     try:
+        check_output_path("--csv", args.csv)
+        check_output_path("--plot", args.plot)
         result, _ = make_plan(args)
         print(describe(result))
         for path, write in ((args.csv, write_csv), (args.plot, write_plot)):

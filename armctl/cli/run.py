@@ -8,10 +8,14 @@ import sys
 
 import numpy as np
 
-from armctl.cli.common import says_when_compiling, EXIT_FAULT, EXIT_OK, load_job, report, setup_logging
+from armctl.cli.common import (EXIT_FAULT, EXIT_OK, check_output_path, load_job, report,
+                               says_when_compiling, setup_logging)
 from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.table import model_named
-from armctl.errors import ArmctlError, HardwareError
+from armctl.control.signals import stop_on_signals
+from armctl.errors import ArmctlError, HardwareError, InputError, SetupError
+
+MAX_SIM_RATE = 1000.0  # [Hz] the simulation's control rate at most (its physics step is 1 ms or finer)
 
 NAME = "run"
 HELP = "plan and execute a waypoint file: in MuJoCo simulation by default, on Dynamixel servos with --port"
@@ -54,6 +58,24 @@ def make_backend(args, spec):
     return MujocoBackend(spec, realtime=args.realtime, viewer=args.viewer)
 
 
+def check_options(args) -> None:
+    """InputError naming the option, in the user's units, for any option out of range; before any work."""
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise InputError(f"--rate {args.rate:g}: expected a positive number of Hz")
+    if not args.port and args.rate > MAX_SIM_RATE:
+        raise InputError(f"--rate {args.rate:g}: the simulation runs at most {MAX_SIM_RATE:g} Hz")
+    for option, value, unit in (("--tracking-error", args.tracking_error, "degrees"),
+                                ("--tracking-time", args.tracking_time, "seconds")):
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"{option} {value:g}: expected a number of {unit}, 0 or more")
+    if args.viewer and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                                 or os.environ.get("WAYLAND_DISPLAY")):
+        raise SetupError("--viewer needs a display (no DISPLAY or WAYLAND_DISPLAY is set); run without "
+                         "--viewer, or use --snapshot")
+    check_output_path("--log", args.log)
+    check_output_path("--snapshot", args.snapshot)
+
+
 def _rehearsed_faults(args, joint_names) -> list[tuple[str, str, tuple[float, ...]]]:
     """[(kind, joint, values)] from --sim-weak-joint / --sim-block-joint; ArmctlError if malformed."""
     faults = []
@@ -64,10 +86,15 @@ def _rehearsed_faults(args, joint_names) -> list[tuple[str, str, tuple[float, ..
                 numbers = tuple(float(v) for v in values.split(":"))
             except ValueError:
                 numbers = ()
-            if joint not in joint_names or len(numbers) != count:
-                form = "JOINT=NM" if kind == "weak" else "JOINT=LO:HI"
+            if joint not in joint_names or len(numbers) != count or not all(map(math.isfinite, numbers)):
+                form = "JOINT=NM" if kind == "weak" else "JOINT=LO:HI (degrees)"
                 raise ArmctlError(f"--sim-{kind}-joint {item}: expected {form} with JOINT one of "
                                   f"{', '.join(joint_names)}")
+            if kind == "block" and not numbers[0] < numbers[1]:
+                raise ArmctlError(f"--sim-block-joint {item}: LO must be below HI, got {numbers[0]:g}° and "
+                                  f"{numbers[1]:g}°")
+            if kind == "weak" and not numbers[0] >= 0:
+                raise ArmctlError(f"--sim-weak-joint {item}: expected a torque of 0 N m or more")
             faults.append((kind, joint, numbers))
     return faults
 
@@ -91,10 +118,8 @@ def run(args) -> int:
     setup_logging(args.verbose)
     if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
         os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
-    if not args.rate > 0:
-        print(f"armctl: --rate must be positive, got {args.rate:g}", file=sys.stderr)
-        return 2
     try:  # everything that can be refused is refused here, before a backend exists
+        check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
         arm = Arm.from_config(spec)
         planned = plan(job, arm)
@@ -108,40 +133,74 @@ def run(args) -> int:
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
     backend = make_backend(args, spec)
-    try:
-        backend.connect()
-        _apply_faults(backend, faults)
-        present = np.asarray(backend.read().position, dtype=float)
-        if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
-            planned = plan(job, arm, start=present)  # begin with a move from where the arm is
-        summary = execute(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
-                          limits=limits, progress=progress_for(sys.stdout, planned.duration))
-    except KeyboardInterrupt as e:
-        backend.close()  # already closed by the controller once it ran; here for Ctrl-C before that
-        if hasattr(e, "summary"):
-            print(e.summary.render())
-        print("armctl: interrupted (Ctrl-C): motion stopped, torque policy applied", file=sys.stderr)
-        return EXIT_FAULT
-    except Exception as e:  # a fault, a refusal, or a failure of the backend itself
-        backend.close()
-        if hasattr(e, "summary"):
-            print(e.summary.render())
-        if not isinstance(e, ArmctlError):
-            e = HardwareError(f"the backend failed: {type(e).__name__}: {e}")
-        code = report(e)
-        if isinstance(e, HardwareError):
-            held = args.hold or not spec.torque_off_on_exit
-            print(f"armctl: motion stopped; torque {'held' if held else 'off'}", file=sys.stderr)
-        return code
+    with stop_on_signals(escape=lambda: _best_effort_torque_off(backend)):
+        try:
+            backend.connect()
+        except SetupError as e:
+            return report(e)
+        except (Exception, KeyboardInterrupt) as e:  # nothing has moved yet: say so, claim nothing else
+            backend.close()
+            if isinstance(e, KeyboardInterrupt):
+                print(f"armctl: interrupted ({getattr(e, 'reason', 'Ctrl-C')}) while connecting; nothing was moved",
+                      file=sys.stderr)
+                return EXIT_FAULT
+            if not isinstance(e, ArmctlError):
+                raise
+            report(e)
+            print("armctl: the bus differs from the arm file or does not answer; nothing was moved",
+                  file=sys.stderr)
+            return EXIT_FAULT
+        try:
+            _apply_faults(backend, faults)
+            present = np.asarray(backend.read().position, dtype=float)
+            if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
+                planned = plan(job, arm, start=present)  # begin with a move from where the arm is
+            summary = execute(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
+                              limits=limits, progress=progress_for(sys.stdout, planned.duration))
+        except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
+            backend.close()  # already closed by the controller once it ran
+            return _stopped(e, args, spec)
     print(f"{job.path.name} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
     if args.snapshot:
         try:
             snapshot(spec, planned.keyframes[-1].angles, args.snapshot)
-            print(f"wrote {args.snapshot}")
         except HardwareError as e:
-            print(f"armctl: no snapshot: {e}", file=sys.stderr)
+            print(f"armctl: fault: the run completed, but the snapshot failed: {e}", file=sys.stderr)
+            return EXIT_FAULT
+        print(f"wrote {args.snapshot}")
     return EXIT_OK
+
+
+def _stopped(error: BaseException, args, spec) -> int:
+    """Say what ended a run that had started, and what became of the torque; its exit code."""
+    summary = getattr(error, "summary", None)
+    if summary is not None:
+        print(summary.render())
+    ended = "armctl: "
+    if isinstance(error, KeyboardInterrupt):
+        ended = f"armctl: interrupted ({getattr(error, 'reason', 'Ctrl-C')}): "
+        code = EXIT_FAULT
+    else:
+        if not isinstance(error, ArmctlError):
+            error = HardwareError(f"the backend failed: {type(error).__name__}: {error}")
+        code = report(error)
+    if summary is None:  # refused before the loop began: nothing moved
+        if code == EXIT_FAULT:
+            print(f"{ended}nothing was moved", file=sys.stderr)
+        return code
+    torque = summary.torque or ("held" if args.hold or not spec.torque_off_on_exit else "not confirmed off")
+    advice = "" if torque in ("off", "held") else "; cut the servo power if the arm must go limp"
+    print(f"{ended}motion stopped; torque {torque}{advice}", file=sys.stderr)
+    return code
+
+
+def _best_effort_torque_off(backend) -> None:
+    """The last resort of a third stop signal: try torque off once, whatever state the bus is in."""
+    try:
+        backend.disable()
+    except BaseException:  # noqa: BLE001 — the process ends right after this, whatever happened
+        pass
 
 
 def snapshot(spec, angles, path: str) -> None:

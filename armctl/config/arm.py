@@ -44,6 +44,18 @@ DEGREE = AngleUnit("deg", math.pi / 180.0)
 UNITS = {unit.name: unit for unit in (DEGREE, RADIAN)}
 
 
+def units_hint(values, unit: AngleUnit, *, limits: bool = False) -> str:
+    """A hint when angles written in `unit` look like the other unit's ("" otherwise): radians
+    beyond a full turn look like degrees; joint `limits` within ±π written in degrees (a few
+    degrees of travel) look like radians."""
+    largest = max((abs(v) for v in values), default=0.0)
+    if unit.name == "rad" and largest > 2.0 * math.pi:
+        return f"{largest:g} rad is more than a full turn; did you mean units: deg?"
+    if limits and unit.name == "deg" and 0.0 < largest <= math.pi:
+        return f"limits of at most {largest:g} deg: did you mean units: rad?"
+    return ""
+
+
 # -- rules: each raises ValueError(what was expected, what it got) -------------------
 
 

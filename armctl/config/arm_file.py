@@ -7,10 +7,11 @@ Presets ship inside the package (`armctl.configs`, from the repository's configs
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
-from armctl.config.arm import (DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS,
+from armctl.config.arm import (DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS, units_hint,
                                AngleUnit, ArmSpec, BusSpec, ChainEntry, JointSpec, ServoSpec,
                                chain_problems, check_axis, check_choice, check_direction,
                                check_limits, check_positive, check_servo_id, check_speed,
@@ -21,6 +22,8 @@ from armctl.errors import ConfigError, ConfigProblem
 from armctl.resources import data_dir
 from armctl.dynamixel.baud import baud_rates
 from armctl.dynamixel.table import MODELS_BY_NAME
+
+log = logging.getLogger(__name__)
 
 PRESET_SUFFIX = ".yaml"
 _FILE_UNITS = AngleUnit("", 1.0)  # shows a file's own numbers when its `units` is unusable
@@ -146,6 +149,9 @@ def _read_joint(node: Node, problems: Problems, unit: AngleUnit | None
     origin = joint.required("origin", numbers(3))
     limits = joint.required("limits", checked(_in_radians(numbers(2), shown),
                                               lambda v: check_limits(v, shown)))
+    hint = units_hint([v / shown.radians for v in limits], shown, limits=True) if _valid(limits) and shown.name else ""
+    if hint:
+        log.warning("%s:%s: %s: %s", problems.file, joint.where("limits").line, joint.where("limits").path, hint)
     max_velocity = joint.required("max_velocity", checked(_in_radians(number, shown),
                                                           lambda v: check_positive(v, shown, "/s")))
     max_acceleration = joint.optional(

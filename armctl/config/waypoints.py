@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from armctl import rotation
-from armctl.config.arm import GROUPS, UNITS
+from armctl.config.arm import GROUPS, UNITS, AngleUnit, units_hint
 from armctl.config.yamltree import (
     INVALID, Mapping, Node, Problems, checked, choice, number, numbers, read_yaml, sequence, text,
 )
@@ -26,6 +26,7 @@ from armctl.trajectory.timing import EASINGS
 log = logging.getLogger(__name__)
 
 FRAMES = ("local", "world")  # a group target's frame: its parent link's, or the world (base) frame
+_UNUSABLE_UNITS = AngleUnit("", 1.0)  # a file's own numbers, when its `units` is not one we know (a problem already)
 _NORM_TOLERANCE = 1e-6  # a quaternion further than this from unit norm is normalised with a warning
 
 
@@ -96,7 +97,7 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     arm_node = top.get("arm", required=False)
     arm = text(arm_node, problems) if arm_node is not None else None
     units = top.optional("units", choice(*UNITS), default="deg")
-    unit = UNITS[units].radians if units is not INVALID else 1.0
+    unit = UNITS[units] if units is not INVALID else _UNUSABLE_UNITS
     interpolation = top.optional("interpolation", choice(*INTERPOLATIONS), default="slerp")
     easing = top.optional("easing", choice(*EASINGS), default="minimum-jerk")
     listed = top.get("waypoints", required=True)
@@ -127,7 +128,7 @@ def _positive(value: float) -> None:
         raise ValueError(f"expected a number > 0, got {value:g}")
 
 
-def _waypoint(index: int, node: Node, unit: float, problems: Problems) -> Waypoint:
+def _waypoint(index: int, node: Node, unit: AngleUnit, problems: Problems) -> Waypoint:
     entry = Mapping.of(node, problems)
     if entry is None:
         return Waypoint(index=index, name=f"#{index}", line=node.line)
@@ -163,7 +164,7 @@ def _waypoint(index: int, node: Node, unit: float, problems: Problems) -> Waypoi
 _FORMS = ("quat", "euler", "axis_angle", "rotvec", "azimuth", "angle")
 
 
-def _group_target(node: Node, unit: float, problems: Problems):
+def _group_target(node: Node, unit: AngleUnit, problems: Problems):
     spec = Mapping.of(node, problems)
     if spec is None:
         return INVALID
@@ -186,8 +187,9 @@ def _group_target(node: Node, unit: float, problems: Problems):
                                                           problems)
     elif form == "euler":
         angles = spec.required("euler", numbers(3))
+        _hint_units(spec.where("euler"), angles, unit, problems)
         seq = spec.required("seq", checked(text, _euler_sequence))
-        q = INVALID if INVALID in (angles, seq) else rotation.from_euler(np.array(angles) * unit, seq)
+        q = INVALID if INVALID in (angles, seq) else rotation.from_euler(np.array(angles) * unit.radians, seq)
     elif form == "axis_angle":
         q = _axis_angle(spec.get("axis_angle", required=False), unit, problems)
     elif form == "rotvec":  # always radians
@@ -195,15 +197,26 @@ def _group_target(node: Node, unit: float, problems: Problems):
         q = INVALID if rv is INVALID else rotation.from_rotvec(np.array(rv))
     elif form == "azimuth":
         aer = [spec.optional(key, number, default=0.0) for key in ("azimuth", "elevation", "roll")]
-        q = INVALID if INVALID in aer else rotation.from_euler(np.array(aer) * unit, "azimuth-elevation-roll")
+        q = INVALID if INVALID in aer else rotation.from_euler(np.array(aer) * unit.radians,
+                                                               "azimuth-elevation-roll")
     else:  # a 1-joint group's angle; the planner checks the group has one joint
         angle = spec.required("angle", number)
+        _hint_units(spec.where("angle"), (angle,), unit, problems)
         q = INVALID if angle is INVALID else rotation.IDENTITY
-        angle = None if angle is INVALID else angle * unit
+        angle = None if angle is INVALID else angle * unit.radians
     spec.finish()
     if q is INVALID or frame is INVALID:
         return INVALID
     return GroupTarget(orientation=q, frame=frame, angle=angle, line=node.line)
+
+
+def _hint_units(node: Node | None, angles, unit: AngleUnit, problems: Problems) -> None:
+    """Warn (file:line: field) when the angles look like the other unit's (`arm.units_hint`)."""
+    if node is None or angles is INVALID or INVALID in angles:
+        return
+    hint = units_hint(angles, unit)
+    if hint:
+        log.warning("%s:%s: %s: %s", problems.file, node.line, node.path, hint)
 
 
 def _euler_sequence(seq: str) -> None:
@@ -222,7 +235,7 @@ def _unit_quaternion(q: np.ndarray, node: Node, problems: Problems):
     return q / length
 
 
-def _axis_angle(node: Node, unit: float, problems: Problems):
+def _axis_angle(node: Node, unit: AngleUnit, problems: Problems):
     spec = Mapping.of(node, problems)
     if spec is None:
         return INVALID
@@ -233,10 +246,10 @@ def _axis_angle(node: Node, unit: float, problems: Problems):
         return INVALID
     if not np.linalg.norm(axis) > 0:
         return problems.add(node, "expected a non-zero axis, got [0, 0, 0]", field=f"{node.path}.axis")
-    return rotation.from_axis_angle(np.array(axis), angle * unit)
+    return rotation.from_axis_angle(np.array(axis), angle * unit.radians)
 
 
-def _tool_target(node: Node, unit: float, problems: Problems):
+def _tool_target(node: Node, unit: AngleUnit, problems: Problems):
     if node.is_sequence:
         position = numbers(3)(node, problems)
         return INVALID if position is INVALID else ToolTarget(position=np.array(position))
@@ -251,8 +264,8 @@ def _tool_target(node: Node, unit: float, problems: Problems):
     if INVALID in (position, swivel, pitch, elbow):
         return INVALID
     return ToolTarget(position=np.array(position), elbow=elbow,
-                      swivel=None if swivel is None else swivel * unit,
-                      tool_pitch=None if pitch is None else pitch * unit)
+                      swivel=None if swivel is None else swivel * unit.radians,
+                      tool_pitch=None if pitch is None else pitch * unit.radians)
 
 
 def _check_times(waypoints: list[Waypoint], problems: Problems) -> None:

@@ -15,6 +15,7 @@ loop itself only indexes, clamps and records: tens of microseconds a cycle, 1 kH
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import logging
 import math
 import numbers
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from armctl.errors import HardwareError, InputError, PlanningError
-from armctl.control.runlog import RunLog, RunSummary, TrackingStats, stats_dict
+from armctl.control.runlog import OVERRUN_SHARE, RunLog, RunSummary, TrackingStats, overrun_warning, stats_dict
 
 logger = logging.getLogger(__name__)
 
@@ -124,29 +125,43 @@ class _TrackingWatch:
                                 f"for {lasted[i]:.3f} s (limit {self.hold:g} s); motion stopped")
 
 
-def _safe_stop(backend, lower: np.ndarray, upper: np.ndarray, last: np.ndarray, torque_off: bool) -> None:
-    """Hold where the arm is, then apply the torque policy. Never raises: what fails is logged,
-    and a second Ctrl-C does not cut the stop short."""
+def _safe_stop(backend, lower: np.ndarray, upper: np.ndarray, last: np.ndarray, torque_off: bool,
+               cause: BaseException | None = None) -> str:
+    """Hold where the arm is, then apply the torque policy; what became of the torque: "off"
+    (acknowledged), "held", or "not confirmed off: <why>". Never raises: what fails is logged
+    in one line (its traceback at debug level; not at all when it is the `cause` of the stop
+    again, e.g. a servo's hardware error read once more), and an interruption does not cut the
+    stop short."""
     held = last
     try:
         held = backend.read().position
-    except (Exception, KeyboardInterrupt):
-        logger.exception("safe stop: reading the position failed; holding the last measured one")
-    try:
-        backend.command(np.clip(held, lower, upper))
-    except (Exception, KeyboardInterrupt):
-        logger.exception("safe stop: commanding the hold position failed")
-    if torque_off:
+    except (Exception, KeyboardInterrupt) as e:
+        if str(e) != str(cause):
+            _stop_step_failed("reading the position failed; holding the last measured one", e)
+    if held is not None:  # None: stopped before the first reading, the servos hold what they have
         try:
-            backend.disable()
-        except (Exception, KeyboardInterrupt):
-            logger.exception("safe stop: torque off failed")
+            backend.command(np.clip(held, lower, upper))
+        except (Exception, KeyboardInterrupt) as e:
+            _stop_step_failed("commanding the hold position failed", e)
+    if not torque_off:
+        return "held"
+    try:
+        backend.disable()
+    except (Exception, KeyboardInterrupt) as e:
+        _stop_step_failed("torque off failed", e)
+        return f"not confirmed off: {e}"
+    return "off"
+
+
+def _stop_step_failed(what: str, error: BaseException) -> None:
+    logger.error("safe stop: %s: %s", what, error)
+    logger.debug("safe stop: %s", what, exc_info=error)
 
 
 def _stop_reason(error: BaseException) -> tuple[str, str]:
     """(RunSummary.stopped, reason) for an exception that ended a run."""
     if isinstance(error, KeyboardInterrupt):
-        return "interrupted", "Ctrl-C"
+        return "interrupted", getattr(error, "reason", "Ctrl-C")  # armctl.control.signals.Interrupted names its signal
     if isinstance(error, HardwareError):
         return "fault", str(error)
     return "error", f"{type(error).__name__}: {error}"
@@ -169,6 +184,9 @@ class _Cycles:
         self.position_clamps = np.zeros(n, dtype=int)
         self.velocity_clamps = np.zeros(n, dtype=int)
         self.cycles = self.overruns = 0
+        self.window = max(1, round(rate))  # cycles in one second, over which overruns are watched
+        self.window_start = 0  # overruns at the start of the current window
+        self.overruns_warned = False
         self.planned = 0
         self.t0 = self.t_end = math.nan
         self.loop_time = self.prepare_time = 0.0
@@ -212,6 +230,8 @@ class _Cycles:
                     late = True
                     wall_tick = time.monotonic()
             self.overruns += late
+            if (k + 1) % self.window == 0:
+                self._watch_overruns(k + 1)
             reading = backend.read()
             mark = time.perf_counter()
             measured = self.measured = reading.position
@@ -225,6 +245,14 @@ class _Cycles:
             if progress is not None:
                 progress.update(k + 1, t)
         self.loop_time += time.perf_counter() - mark
+
+    def _watch_overruns(self, cycles: int) -> None:
+        """Warn once, during the run, when more than OVERRUN_SHARE of the last second's cycles overran."""
+        recent = self.overruns - self.window_start
+        self.window_start = self.overruns
+        if not self.overruns_warned and recent > OVERRUN_SHARE * self.window:
+            self.overruns_warned = True
+            logger.warning("%s", overrun_warning(recent, self.window).replace(" cycles", " cycles of the last second", 1))
 
     def summary(self, stopped: str, reason: str = "") -> RunSummary:
         return RunSummary(
@@ -305,8 +333,8 @@ def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path
         except BaseException as e:
             stopped, reason = _stop_reason(e)
             logger.info("run stopped after %d of %d cycles: %s", loop.cycles, len(times), reason)
-            _safe_stop(backend, loop.lower, loop.upper, loop.measured, torque_off)
-            e.summary = loop.summary(stopped, reason)
+            torque = _safe_stop(backend, loop.lower, loop.upper, loop.measured, torque_off, cause=e)
+            e.summary = dataclasses.replace(loop.summary(stopped, reason), torque=torque)
             raise
         finally:
             loop.warn_clamps()
@@ -314,4 +342,4 @@ def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path
                 progress.finish(stopped)
         if torque_off:
             backend.disable()  # at the end pose; with torque on the joints hold the last command
-        return loop.summary(stopped)
+        return dataclasses.replace(loop.summary(stopped), torque="off" if torque_off else "held")

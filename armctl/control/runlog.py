@@ -122,6 +122,40 @@ def stats_dict(stats) -> dict[str, object]:
 STOP_REASONS = ("completed", "fault", "interrupted", "error")
 
 
+OVERRUN_SHARE = 0.1  # more overrunning cycles than this share (over a second, or a run) is worth a warning
+
+
+def overrun_warning(overruns: int, cycles: int) -> str:
+    """What to say when `overruns` of `cycles` missed their deadline."""
+    return (f"{overruns} of {cycles} cycles overran their deadline: the bus or the machine is too slow for "
+            "this rate (check the USB adapter's latency timer, e.g. 1 ms, the baud rate, the servos' Return "
+            "Delay Time, or lower --rate)")
+
+
+def _in_words(stats: Mapping[str, object]) -> str:
+    """Backend counters as a phrase: "1200 transactions, 3 retries, 1 failure (There is no status packet!)"."""
+    parts = []
+    for key, value in stats.items():
+        if isinstance(value, Mapping):
+            count = sum(int(v) for v in value.values())
+            if count:
+                detail = "; ".join(f"{k.removeprefix('[TxRxResult] ')} × {v}" for k, v in value.items())
+                parts.append(f"{count} {_plural(key, count)} ({detail})")
+            else:
+                parts.append(f"no {key}")
+        else:
+            parts.append(f"{value} {_plural(key, value)}")
+    return ", ".join(parts)
+
+
+def _plural(word: str, count) -> str:
+    """`word` (a counter's name, plural: "retries") in the singular for a count of 1."""
+    word = word.replace("_", " ")
+    if count != 1:
+        return word
+    return word[:-3] + "y" if word.endswith("ies") else word[:-1] if word.endswith("s") else word
+
+
 @dataclasses.dataclass(frozen=True)
 class RunSummary:
     """What one run did. Per-joint arrays are (n,) in chain order; errors in [rad]."""
@@ -141,6 +175,7 @@ class RunSummary:
     backend_stats: Mapping[str, object] = dataclasses.field(default_factory=dict)
     loop_time: float = 0.0  # [s] wall time of the loop spent outside backend calls
     prepare_time: float = 0.0  # [s] wall time of sampling and IK for all cycles before the loop
+    torque: str = ""  # at the end: "off" (acknowledged), "held", "not confirmed off: <why>"; "" unknown
 
     def __post_init__(self):
         n = len(self.joint_names)
@@ -161,6 +196,13 @@ class RunSummary:
         return {name: int(c) for name, c in zip(self.joint_names, total)}
 
     @property
+    def overrun_warning(self) -> str:
+        """A warning when more than OVERRUN_SHARE of the cycles overran ("" otherwise), with the likely cause."""
+        if not self.cycles or self.overruns <= OVERRUN_SHARE * self.cycles:
+            return ""
+        return overrun_warning(self.overruns, self.cycles)
+
+    @property
     def overhead_per_cycle(self) -> float:
         """[s] mean loop time outside the backend per cycle (NaN before the first cycle)."""
         return self.loop_time / self.cycles if self.cycles else math.nan
@@ -177,7 +219,11 @@ class RunSummary:
                          f"{math.degrees(self.max_error[i]):13.3f}  "
                          f"{self.position_clamps[i]:>7d}/{self.velocity_clamps[i]:d}")
         if self.backend_stats:
-            lines.append("backend: " + ", ".join(f"{k}={v}" for k, v in self.backend_stats.items()))
+            lines.append("backend: " + _in_words(self.backend_stats))
+        if self.torque:
+            lines.append(f"torque: {self.torque}")
+        if self.overrun_warning:
+            lines.append(f"warning: {self.overrun_warning}")
         if self.cycles:
             lines.append(f"loop overhead: {self.overhead_per_cycle * 1e6:.1f} us/cycle "
                          f"(+ {self.prepare_time * 1e3:.1f} ms to prepare)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -215,3 +216,48 @@ def test_a_demo_runs_on_another_arm_with_arm_override(tmp_path):
     result = armctl("run", "wave", "--arm", "armctl-6")
     assert result.returncode == 0, result.stderr
     assert "wave.yaml on armctl-6 (simulation):" in result.stdout
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--rate", "100000"], "--rate 100000: the simulation runs at most 1000 Hz"),
+    (["--rate", "0"], "--rate 0: expected a positive number of Hz"),
+    (["--tracking-time", "-1"], "--tracking-time -1: expected a number of seconds, 0 or more"),
+    (["--tracking-error", "-3"], "--tracking-error -3: expected a number of degrees, 0 or more"),
+    (["--sim-block-joint", "shoulder_pitch=5:-5"], "--sim-block-joint shoulder_pitch=5:-5: LO must be below HI, "
+                                                   "got 5° and -5°"),
+    (["--log", "/nonexistent/x.csv"], "--log /nonexistent/x.csv: the folder /nonexistent does not exist"),
+    (["--snapshot", "/nonexistent/x.png"], "--snapshot /nonexistent/x.png: the folder /nonexistent does not exist"),
+    (["--viewer"], "--viewer needs a display"),
+])
+def test_run_options_are_refused_before_anything_with_their_name_and_units(options, message):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", *options], capture_output=True, text=True,
+                            cwd=REPO, env=env, timeout=300, stdin=subprocess.DEVNULL)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert result.stdout == ""  # refused before planning, let alone running
+    assert "Traceback" not in result.stderr and "motion stopped" not in result.stderr
+
+
+def test_plan_refuses_an_unwritable_csv_before_printing_the_plan():
+    result = armctl("plan", "wave", "--csv", "/nonexistent/x.csv")
+    assert result.returncode == 2
+    assert "--csv /nonexistent/x.csv: the folder /nonexistent does not exist" in result.stderr
+    assert result.stdout == ""
+
+
+def test_check_says_warnings_as_warnings_and_hints_at_the_other_unit(tmp_path):
+    job = tmp_path / "job.yaml"
+    job.write_text("arm: armctl-4\nunits: rad\nwaypoints:\n  - time: 0\n    shoulder: {quat: [2, 0, 0, 0]}\n"
+                   "    elbow: {angle: 0}\n  - duration: 2\n    shoulder: {euler: [0, 0, 90], seq: ZYX}\n")
+    arm = tmp_path / "arm.yaml"
+    arm.write_text((REPO / "configs" / "arms" / "armctl-4.yaml").read_text().replace(
+        "limits: [-150, 150] ", "limits: [-2.6, 2.6] ", 1))
+    result = armctl("check", str(job), str(arm))
+    assert result.returncode == 0, result.stderr
+    said = result.stderr.replace(str(tmp_path) + "/", "").splitlines()
+    assert "armctl: warning: job.yaml:5: waypoints[0].shoulder.quat: quaternion has norm 2; normalised" in said
+    assert ("armctl: warning: job.yaml:8: waypoints[1].shoulder.euler: 90 rad is more than a full turn; "
+            "did you mean units: deg?") in said
+    assert any(line.startswith("armctl: warning: arm.yaml:") and "limits of at most 2.6 deg: did you mean "
+               "units: rad?" in line for line in said), said

@@ -14,6 +14,7 @@ import re
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -66,7 +67,7 @@ def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_an
         emulator.wait(timeout=30)
     assert emulator.returncode == 0
     cycles = int(run.stdout.split("completed: ")[1].split(" of ")[0])
-    retries = int(re.search(r"retries=(\d+)", run.stdout).group(1))
+    retries = int(re.search(r"(\d+) retr(?:y|ies)", run.stdout).group(1))
     assert len(read_run_log(log).t) == cycles
     counted = json.loads(stats.read_text())
     assert counted["SYNC_WRITE"] == cycles  # one Goal_Position write a cycle, nothing else
@@ -75,3 +76,103 @@ def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_an
     extra = counted["FAST_SYNC_READ"] - cycles - retries
     assert 0 <= extra <= 4, counted
     assert "SYNC_READ" not in counted  # the firmware has Fast Sync Read: no fallback
+
+
+TORQUE_ENABLE = 64
+
+
+def torque_states(device: str, arm) -> list[int]:
+    """Each servo's Torque Enable read straight off the bus."""
+    port, handler = PortHandler(device), Protocol2PacketHandler()
+    assert port.openPort()
+    try:
+        states = []
+        for joint in arm.joints:
+            value, result, error = handler.read1ByteTxRx(port, joint.servo.id, TORQUE_ENABLE)
+            assert result == COMM_SUCCESS
+            states.append(value)
+        return states
+    finally:
+        port.closePort()
+
+
+def emulated(*options: str) -> tuple[subprocess.Popen, str]:
+    emulator = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4", *options],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                                stdin=subprocess.DEVNULL)
+    device = emulator.stdout.readline().strip()
+    assert device.startswith("/dev/"), emulator.stderr.read()
+    return emulator, device
+
+
+def run_until_logged(device: str, log: Path, rows: int, *options: str) -> subprocess.Popen:
+    """`armctl run wave --port DEVICE --log LOG`, returned once LOG has `rows` rows (the arm moving)."""
+    process = subprocess.Popen([sys.executable, "-m", "armctl", "run", "wave", "--port", device, "--log", str(log),
+                                *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
+                               stdin=subprocess.DEVNULL)
+    for _ in range(1200):  # a bound on polls, not a timing assertion
+        if log.exists() and log.read_text().count("\n") > rows or process.poll() is not None:
+            break
+        time.sleep(0.05)
+    return process
+
+
+@pytest.mark.parametrize("number, said", [(signal.SIGTERM, "SIGTERM"), (signal.SIGHUP, "SIGHUP (terminal closed)")])
+def test_sigterm_and_sighup_stop_safely_with_torque_off_and_a_complete_log(tmp_path, number, said):
+    arm = load_arm(find_arm("armctl-4"))
+    log = tmp_path / "run.csv"
+    emulator, device = emulated()
+    try:
+        process = run_until_logged(device, log, 40)
+        assert process.poll() is None, process.communicate()
+        process.send_signal(number)
+        out, err = process.communicate(timeout=60)
+        assert process.returncode == 1, err
+        assert f"armctl: interrupted ({said}): motion stopped; torque off" in err
+        assert "Traceback" not in err
+        cycles = int(out.split("interrupted: ")[1].split(" of ")[0])
+        assert len(read_run_log(log).t) == cycles  # complete up to the stop
+        assert "torque: off" in out
+        assert torque_states(device, arm) == [0] * len(arm.joints)  # the arm file says torque_off_on_exit: true
+    finally:
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(timeout=30)
+
+
+def test_a_busy_port_is_refused_before_anything_and_names_the_holder(tmp_path):
+    emulator, device = emulated()
+    holder = subprocess.Popen([sys.executable, "-c", f"import serial, sys; s = serial.Serial({device!r}, exclusive=True); "
+                               "print('open', flush=True); sys.stdin.read()"], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "open"
+        run = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", "--port", device],
+                             capture_output=True, text=True, cwd=REPO, timeout=120, stdin=subprocess.DEVNULL)
+        assert run.returncode == 2, run.stderr
+        assert f"cannot open {device}: the port is in use by another program (pid {holder.pid} (python" in run.stderr
+        assert "nothing was moved" in run.stderr
+        assert "motion stopped" not in run.stderr and "torque" not in run.stderr
+    finally:
+        holder.kill()
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(timeout=30)
+
+
+def test_the_bus_lost_mid_run_is_a_fault_that_claims_no_torque_off(tmp_path):
+    log = tmp_path / "run.csv"
+    emulator, device = emulated()
+    try:
+        process = run_until_logged(device, log, 40)
+        emulator.kill()  # the cable pulled, as far as armctl can tell
+        emulator.wait(timeout=30)
+        out, err = process.communicate(timeout=120)
+    finally:
+        emulator.kill()
+    assert process.returncode == 1, err
+    assert "Traceback" not in err
+    assert "torque off\n" not in err and "torque: off" not in out
+    assert "motion stopped; torque not confirmed off" in err
+    assert "cut the servo power" in err
+    assert "the serial port failed" in err
+    cycles = int(out.split("fault: ")[1].split(" of ")[0])
+    assert len(read_run_log(log).t) == cycles

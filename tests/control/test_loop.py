@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import math
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -28,7 +29,7 @@ from armctl.errors import HardwareError, InputError, PlanningError, ServoError
 from armctl.hardware.dynamixel.backend import DynamixelBackend
 from armctl.hardware.mujoco.backend import MujocoBackend
 from armctl.scene.model import build_model, joint_qpos_indices
-from armctl.emulator import ErrorInjection, Faults, VirtualBus
+from armctl.emulator import VirtualBus
 from armctl.scene.actuators import servo_dynamics
 from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan
@@ -312,21 +313,35 @@ def test_ctrl_c_stops_holding_turns_torque_off_and_leaves_a_complete_log(tmp_pat
     assert_torque_off(model, data)
 
 
-def test_a_servo_error_on_the_virtual_bus_stops_the_run_on_the_wall_clock(tmp_path, spec, arm):
+def test_a_servo_error_on_the_virtual_bus_stops_the_run_on_the_wall_clock(tmp_path, spec, arm, caplog):
     """The Dynamixel path end to end: real dynamixel-sdk, the project's virtual bus on a pty,
-    the monotonic clock. Servo 2 raises its overload bit 0.6 s into the bus's life."""
-    faults = Faults(errors=(ErrorInjection(servo_id=2, bit=5, at=0.6),))
+    the monotonic clock. Servo 2 raises its overload bit once the run has logged 20 cycles
+    (a thread watches the log: however slow the machine, the fault comes mid-run)."""
     path = tmp_path / "servo-error.csv"
-    with VirtualBus(spec, faults=faults) as bus:
+    with VirtualBus(spec) as bus:
         backend = DynamixelBackend(spec, bus.port)
+
+        def overload_mid_run():
+            for _ in range(2000):  # a bound on polls, not a timing assertion
+                if path.exists() and path.read_text().count("\n") > 20:
+                    bus.raise_error(2, 5)
+                    return
+                time.sleep(0.01)
+
+        watcher = threading.Thread(target=overload_mid_run, daemon=True)
+        watcher.start()
         with pytest.raises(ServoError, match=r"servo 2 \(shoulder_pitch\): hardware error: overload") as caught:
             run(yaw_trajectory(20.0, 2.0, "minimum-jerk"), arm, backend, log=path)
+        watcher.join(timeout=30)
         torque = [bus.servo(i).get("Torque_Enable") for i in spec.servo_ids]
     summary = caught.value.summary
     assert summary.stopped == "fault" and summary.reason.startswith("servo 2 (shoulder_pitch)")
     assert 0 < summary.cycles < summary.planned_cycles
     assert len(read_run_log(path).t) == summary.cycles
     assert torque == [0, 0, 0, 0]
+    assert summary.torque == "off"  # every servo acknowledged it, the one in error too
+    # the hardware error is said once (by the error itself), not again by the safe stop's read
+    assert not [r for r in caplog.records if "overload" in r.getMessage()], caplog.text
     assert "transactions" in summary.backend_stats  # the bus counters reach the summary
 
 

@@ -102,7 +102,7 @@ def test_summary_renders_every_number_for_people():
     assert lines[1].split() == ["joint", "rms", "err", "[deg]", "max", "err", "[deg]", "clamps", "pos/vel"]
     assert lines[2].split() == ["shoulder_yaw", "0.500", "2.000", "0/7"]
     assert lines[3].split() == ["elbow_pitch", "1.250", "3.500", "4/0"]
-    assert lines[4] == "backend: retries=2"
+    assert lines[4] == "backend: 2 retries"
     assert lines[5] == "loop overhead: 40.0 us/cycle (+ 12.0 ms to prepare)"
 
 

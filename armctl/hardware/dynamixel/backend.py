@@ -226,11 +226,10 @@ class DynamixelBackend(BackendBase):
             return
         try:
             if not self.hold_on_close:
-                for servo_id in self._reachable:
-                    try:
-                        self._bus.torque(servo_id, False)
-                    except HardwareError as e:
-                        log.error("torque off at close failed: %s", e)
+                try:
+                    self._disable([self._ids.index(servo_id) for servo_id in self._reachable])
+                except HardwareError as e:
+                    log.error("torque off at close not confirmed %s", e)
         finally:
             self._bus.close()
             self._reachable = []
@@ -247,9 +246,17 @@ class DynamixelBackend(BackendBase):
             self._bus.torque(sid, True)
 
     def _disable(self, chosen: list[int]) -> None:
-        """Torque off: the joints go limp."""
+        """Torque off: the joints go limp. Every servo is tried; HardwareError naming those whose
+        torque off was not acknowledged (they may still hold)."""
+        refused: dict[str, list[str]] = {}  # why -> the servos it happened to
         for i in chosen:
-            self._bus.torque(self._ids[i], False)
+            try:
+                self._bus.torque(self._ids[i], False)
+            except HardwareError as e:
+                why = str(e).split(": ", 1)[-1] if str(e).startswith("torque off") else str(e)
+                refused.setdefault(why, []).append(self._bus.servo(self._ids[i]))
+        if refused:
+            raise HardwareError("; ".join(f"by {', '.join(servos)}: {why}" for why, servos in refused.items()))
 
     def reboot(self, servo_id: int) -> None:
         """Reboot one servo (clears a hardware error; torque off), wait for it, configure it again."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import select
+import termios
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Mapping
@@ -25,7 +26,7 @@ from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.codec import ErrorCode, error_number, is_alert
 from armctl.dynamixel.table import COMMON_REGISTERS, ServoModel
 from armctl.dynamixel.registers import Block, Register
-from armctl.errors import HardwareError, InputError, ServoError
+from armctl.errors import HardwareError, InputError, ServoError, SetupError
 from armctl.hardware.dynamixel.messages import (
     describe_hardware_error,
     describe_open_error,
@@ -42,6 +43,7 @@ HARDWARE_ERROR_STATUS = COMMON_REGISTERS["Hardware_Error_Status"]
 LATENCY_SYSFS = Path("/sys/bus/usb-serial/devices")
 QUIET = 0.003  # [s] of silence that ends `drain`
 DRAIN_MAX = 0.05  # [s] longest `drain`
+PORT_FAILURES = (serial.SerialException, OSError, termios.error)  # the port itself failed (termios.error is no OSError)
 
 
 @dataclass
@@ -112,13 +114,17 @@ class DynamixelBus:
         port.baudrate = self.baudrate
         try:
             port.openPort()
-        except (serial.SerialException, OSError) as e:
-            raise HardwareError(describe_open_error(self.port_name, e)) from e
+        except PORT_FAILURES as e:
+            raise SetupError(describe_open_error(self.port_name, e)) from e
         self.port = port
 
     def close(self) -> None:
+        """Close the port; a port that already failed (unplugged) is closed as far as it goes."""
         if self.port is not None and self.port.is_open:
-            self.port.closePort()
+            try:
+                self.port.closePort()
+            except PORT_FAILURES as e:
+                log.debug("closing %s: %s", self.port_name, e)
         self.port = None
 
     @property
@@ -145,9 +151,9 @@ class DynamixelBus:
                 self.stats.retries += 1
             try:
                 value, result, error = call()
-            except (serial.SerialException, OSError) as e:
+            except PORT_FAILURES as e:
                 self.port.is_using = False
-                raise HardwareError(f"{what}: the serial port failed: {e}; was the adapter unplugged?") from e
+                raise self._port_failed(what, e) from e
             except IndexError:  # the SDK indexes a reply too short for the request: a stale one
                 self.port.is_using = False
                 value, result, error = None, COMM_RX_CORRUPT, 0
@@ -155,9 +161,16 @@ class DynamixelBus:
             if result == COMM_SUCCESS:
                 return value, error
             self.stats.failures[self.handler.getTxRxResult(result)] += 1
-            self.drain()
+            try:
+                self.drain()
+            except PORT_FAILURES as e:
+                raise self._port_failed(what, e) from e
         who = self.servo(servo_id) if servo_id is not None else "bus"
         raise HardwareError(f"{who}: {what} failed {self.retries + 1} times: {describe_result(result)}")
+
+    def _port_failed(self, what: str, error: BaseException) -> HardwareError:
+        return HardwareError(f"{what}: the serial port failed: {error}; was the adapter unplugged or the bus "
+                             "stopped?")
 
     def drain(self) -> None:
         """Discard bytes until the line has been quiet for `QUIET` s (at most `DRAIN_MAX` s).
@@ -282,6 +295,8 @@ class DynamixelBus:
         try:
             self.transact(what, None, lambda: (None, reader.read(), 0))
         except HardwareError as e:
+            if isinstance(e.__cause__, PORT_FAILURES):  # the port itself is gone: no servo to blame
+                raise
             missing = reader.failed_id if reader.failed_id is not None else self.find_silent(reader.data_dict)
             if missing is None:
                 raise
@@ -294,7 +309,11 @@ class DynamixelBus:
         """The first of `ids` that answers none of `tries` pings; None if all answer."""
         for servo_id in ids:
             for _ in range(tries):
-                _, result, _ = self.handler.ping(self.port, servo_id)
+                try:
+                    _, result, _ = self.handler.ping(self.port, servo_id)
+                except PORT_FAILURES as e:
+                    self.port.is_using = False
+                    raise self._port_failed("finding the servo that does not answer", e) from e
                 if result == COMM_SUCCESS:
                     break
                 self.drain()

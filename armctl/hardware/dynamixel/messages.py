@@ -9,6 +9,7 @@ for it) and add the likely cause and fix.
 from __future__ import annotations
 
 import errno
+import os
 
 from dynamixel_sdk.protocol2_packet_handler import TXPACKET_MAX_LEN
 from dynamixel_sdk.robotis_def import (
@@ -79,6 +80,26 @@ def describe_hardware_error(status: int) -> tuple[tuple[str, ...], str]:
     return bits, f"hardware error: {names}; {fix}"
 
 
+def port_holders(port: str) -> list[str]:
+    """The processes holding the exclusive lock on `port` (as pyserial and dynamixel-sdk take it),
+    as "pid 1234 (armctl)", where /proc/locks tells (Linux); [] elsewhere."""
+    try:
+        info = os.stat(port)
+        device = f"{os.major(info.st_dev):02x}:{os.minor(info.st_dev):02x}:{info.st_ino}"
+        with open("/proc/locks") as locks:
+            pids = [fields[4] for fields in map(str.split, locks) if len(fields) > 5 and fields[5] == device]
+    except OSError:
+        return []
+    found = []
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/comm") as comm:
+                found.append(f"pid {pid} ({comm.read().strip()})")
+        except OSError:  # gone, or not ours to look at
+            found.append(f"pid {pid}")
+    return found
+
+
 def describe_open_error(port: str, exc: BaseException) -> str:
     """Why `port` could not be opened, with the fix (permissions, another program, a wrong path)."""
     code = getattr(exc, "errno", None)
@@ -88,8 +109,9 @@ def describe_open_error(port: str, exc: BaseException) -> str:
                 "(`sudo usermod -aG dialout $USER`, then log in again) or install a udev rule "
                 "that gives the adapter mode 0666")
     if code in (errno.EAGAIN, errno.EBUSY) or "exclusively lock" in text:
-        return (f"cannot open {port}: the port is in use by another program "
-                "(another armctl, Dynamixel Wizard, a serial monitor); close it and retry")
+        holders = port_holders(port)
+        who = f" ({', '.join(holders)})" if holders else " (another armctl, Dynamixel Wizard, a serial monitor)"
+        return f"cannot open {port}: the port is in use by another program{who}; close it and retry"
     if code == errno.ENOENT or "No such file" in text:
         return (f"cannot open {port}: no such device; is the adapter plugged in? "
                 "(`ls /dev/ttyUSB* /dev/ttyACM*` lists serial adapters)")
