@@ -31,20 +31,26 @@ PRESENT_POSITION = 132
 pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
-def present_angles(device: str, arm) -> np.ndarray:
-    """Each servo's Present_Position read straight off the bus [rad], with the arm's offsets."""
+def read_each(device: str, arm, read) -> list:
+    """read(port, handler, joint) for every joint, straight off the bus."""
     port, handler = PortHandler(device), Protocol2PacketHandler()
     assert port.openPort()
     try:
-        angles = []
-        for joint in arm.joints:
-            ticks, result, error = handler.read4ByteTxRx(port, joint.servo.id, PRESENT_POSITION)
-            assert (result, error) == (COMM_SUCCESS, 0)
-            ticks = ticks - (1 << 32) if ticks >= 1 << 31 else ticks
-            angles.append(ticks_to_radians(ticks, offset=joint.servo.offset, direction=joint.servo.direction))
-        return np.array(angles)
+        return [read(port, handler, joint) for joint in arm.joints]
     finally:
         port.closePort()
+
+
+def present_angles(device: str, arm) -> np.ndarray:
+    """Each servo's Present_Position read straight off the bus [rad], with the arm's offsets."""
+
+    def angle(port, handler, joint):
+        ticks, result, error = handler.read4ByteTxRx(port, joint.servo.id, PRESENT_POSITION)
+        assert (result, error) == (COMM_SUCCESS, 0)
+        ticks = ticks - (1 << 32) if ticks >= 1 << 31 else ticks
+        return ticks_to_radians(ticks, offset=joint.servo.offset, direction=joint.servo.direction)
+
+    return np.array(read_each(device, arm, angle))
 
 
 def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_and_one_read_a_cycle(tmp_path):
@@ -83,17 +89,13 @@ TORQUE_ENABLE = 64
 
 def torque_states(device: str, arm) -> list[int]:
     """Each servo's Torque Enable read straight off the bus."""
-    port, handler = PortHandler(device), Protocol2PacketHandler()
-    assert port.openPort()
-    try:
-        states = []
-        for joint in arm.joints:
-            value, result, error = handler.read1ByteTxRx(port, joint.servo.id, TORQUE_ENABLE)
-            assert result == COMM_SUCCESS
-            states.append(value)
-        return states
-    finally:
-        port.closePort()
+
+    def torque(port, handler, joint):
+        value, result, _ = handler.read1ByteTxRx(port, joint.servo.id, TORQUE_ENABLE)
+        assert result == COMM_SUCCESS
+        return value
+
+    return read_each(device, arm, torque)
 
 
 def emulated(*options: str) -> tuple[subprocess.Popen, str]:
