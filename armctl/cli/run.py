@@ -76,6 +76,20 @@ def check_options(args) -> None:
     check_output_path("--snapshot", args.snapshot)
 
 
+def _check_bus_rate(args, spec) -> None:
+    """InputError for a --baud the servos lack, or a --rate more than the bytes of a cycle allow at the baud."""
+    from armctl.hardware.dynamixel.backend import cycle_bytes, max_cycle_rate
+
+    models = [model_named(j.servo.model) for j in spec.joints]
+    baud = args.baud if args.baud is not None else spec.bus.baudrate
+    if args.baud is not None:
+        check_baud_rate(args.baud, models)
+    limit = max_cycle_rate(models, baud)
+    if args.rate > limit:
+        raise InputError(f"--rate {args.rate:g}: at {baud} baud a cycle's {cycle_bytes(models)} bytes leave room for "
+                         f"at most {math.floor(limit)} Hz; lower --rate or raise the bus's baud rate")
+
+
 def _rehearsed_faults(args, joint_names) -> list[tuple[str, str, tuple[float, ...]]]:
     """[(kind, joint, values)] from --sim-weak-joint / --sim-block-joint; ArmctlError if malformed."""
     faults = []
@@ -126,8 +140,8 @@ def run(args) -> int:
         faults = _rehearsed_faults(args, spec.joint_names)
         if faults and args.port:
             raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
-        if args.port and args.baud is not None:
-            check_baud_rate(args.baud, [model_named(j.servo.model) for j in spec.joints])
+        if args.port:
+            _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=False if args.hold else None)
     except (ArmctlError, ValueError) as e:

@@ -45,6 +45,8 @@ def stop_on_signals(escape: Callable[[], None]) -> Iterator[None]:
         nonlocal received
         received += 1
         name = SIGNAL_NAMES.get(number, signal.Signals(number).name)
+        if number == signal.SIGHUP:
+            _leave_closed_terminal()
         if received == 1:
             raise Interrupted(name)
         if received < ESCAPE_AFTER:
@@ -62,6 +64,17 @@ def stop_on_signals(escape: Callable[[], None]) -> Iterator[None]:
     finally:
         for number, handler in previous.items():
             signal.signal(number, handler)
+
+
+def _leave_closed_terminal() -> None:
+    """Point standard output and error that are a terminal (now closed) at /dev/null, so that the
+    stop's lines cannot fail with EIO and end the stop early (the run log keeps the record)."""
+    with contextlib.suppress(OSError):
+        null = os.open(os.devnull, os.O_WRONLY)
+        for fd in (1, 2):
+            if os.isatty(fd):
+                os.dup2(null, fd)
+        os.close(null)
 
 
 def _say(line: str) -> None:

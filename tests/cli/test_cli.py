@@ -261,3 +261,12 @@ def test_check_says_warnings_as_warnings_and_hints_at_the_other_unit(tmp_path):
             "did you mean units: deg?") in said
     assert any(line.startswith("armctl: warning: arm.yaml:") and "limits of at most 2.6 deg: did you mean "
                "units: rad?" in line for line in said), said
+
+
+def test_a_rate_the_bus_cannot_carry_is_refused_before_the_port_is_opened(tmp_path):
+    # XM430 x 4: Sync Write 10 + 4 + 4 x (1 + 4), Fast Sync Read 10 + 4 + 4, its reply 8 + 4 x (4 + 10):
+    # 116 bytes of 10 bits a cycle; 57600 baud carries 49.7 cycles a second
+    result = armctl("run", "wave", "--port", str(tmp_path / "no-such-port"), "--baud", "57600")
+    assert result.returncode == 2, result.stderr
+    assert "--rate 100: at 57600 baud a cycle's 116 bytes leave room for at most 49 Hz" in result.stderr
+    assert "no such device" not in result.stderr  # refused before the port was tried

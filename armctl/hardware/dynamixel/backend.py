@@ -79,6 +79,26 @@ class _Blocks(NamedTuple):
                    model.block("Hardware_Error_Status"), model.block("Goal_Position"))
 
 
+PACKET_OVERHEAD = 10  # [bytes] of a Protocol 2.0 instruction packet besides its parameters (header to CRC)
+BITS_PER_BYTE = 10  # on the wire: a start bit, 8 data bits, a stop bit
+
+
+def cycle_bytes(models: list[ServoModel]) -> int:
+    """Bytes on the bus in one control cycle of this driver: the Sync Write of Goal_Position,
+    the Fast Sync Read request of the present block and its one status packet (8 bytes, then
+    per servo its error, id, data and CRC). Byte stuffing and the servos' return delay aside."""
+    n, blocks = len(models), [_Blocks.of(model) for model in models]
+    write = PACKET_OVERHEAD + 4 + sum(1 + b.goal.size for b in blocks)
+    request = PACKET_OVERHEAD + 4 + n
+    reply = 8 + sum(4 + b.present.size for b in blocks)
+    return write + request + reply
+
+
+def max_cycle_rate(models: list[ServoModel], baudrate: int) -> float:
+    """[Hz] the most control cycles a second the bytes of `cycle_bytes` leave room for at `baudrate`."""
+    return baudrate / (BITS_PER_BYTE * cycle_bytes(models))
+
+
 def _profile(register: Register, value: int) -> int:
     """`value` within 1 (0 would mean no limit) and the top of the Profile register's range."""
     return min(max(value, 1), register.range[1])
