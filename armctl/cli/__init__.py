@@ -44,12 +44,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _opengl_setting_usable() -> bool:
+    """MuJoCo reads MUJOCO_GL when it is imported and refuses to import at all with a value it does
+    not know (or a GL library it cannot load): say so as a setup problem, before anything runs."""
+    import os
+
+    if not os.environ.get("MUJOCO_GL"):
+        return True
+    import importlib
+
+    try:
+        importlib.import_module("mujoco")  # for its check of MUJOCO_GL
+    except (RuntimeError, ImportError, OSError) as e:
+        print(f"armctl: MUJOCO_GL={os.environ['MUJOCO_GL']}: {e}; set it to egl or osmesa (offscreen), glfw "
+              "(a window), or unset it; nothing was run", file=sys.stderr)
+        return False
+    return True
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
         return 0
+    if not _opengl_setting_usable():
+        return 2
     try:
         return args.handler(args)
     except BrokenPipeError:  # e.g. `armctl plan ... | head`: the reader left; not an error of ours

@@ -68,12 +68,15 @@ def check_options(args) -> None:
                                 ("--tracking-time", args.tracking_time, "seconds")):
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"{option} {value:g}: expected a number of {unit}, 0 or more")
-    if args.viewer and sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
-                                                                 or os.environ.get("WAYLAND_DISPLAY")):
-        raise SetupError("--viewer needs a display (no DISPLAY or WAYLAND_DISPLAY is set); run without "
-                         "--viewer, or use --snapshot")
     check_output_path("--log", args.log)
     check_output_path("--snapshot", args.snapshot)
+    from armctl.hardware.mujoco.backend import check_offscreen_rendering, display_available
+
+    if args.viewer and not args.port and sys.platform.startswith("linux") and not display_available():
+        raise SetupError("--viewer needs a display (no DISPLAY or WAYLAND_DISPLAY is set); run without "
+                         "--viewer, or use --snapshot")
+    if args.snapshot:
+        check_offscreen_rendering()  # before the run, not after it
 
 
 def _check_bus_rate(args, spec) -> None:

@@ -270,3 +270,12 @@ def test_a_rate_the_bus_cannot_carry_is_refused_before_the_port_is_opened(tmp_pa
     assert result.returncode == 2, result.stderr
     assert "--rate 100: at 57600 baud a cycle's 116 bytes leave room for at most 49 Hz" in result.stderr
     assert "no such device" not in result.stderr  # refused before the port was tried
+
+
+def test_an_opengl_setting_mujoco_refuses_is_a_setup_problem_said_before_anything():
+    env = {**os.environ, "MUJOCO_GL": "bogus"}
+    result = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", "--snapshot", "x.png"],
+                            capture_output=True, text=True, cwd=REPO, env=env, timeout=120, stdin=subprocess.DEVNULL)
+    assert result.returncode == 2, result.stderr
+    assert "armctl: MUJOCO_GL=bogus: invalid value for environment variable MUJOCO_GL" in result.stderr
+    assert result.stdout == "" and "Traceback" not in result.stderr

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from armctl.config.arm import ArmSpec
-from armctl.errors import HardwareError, InputError
+from armctl.errors import HardwareError, InputError, SetupError
 from armctl.hardware.backend import BackendBase, JointState
 from armctl.scene.model import build_model, joint_qpos_indices
 
@@ -36,6 +36,26 @@ REALTIME_SLACK = 0.1  # [s] realtime pacing that falls further behind the wall c
 def display_available() -> bool:
     """True when a window can be opened: $DISPLAY or $WAYLAND_DISPLAY is set."""
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def offscreen_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    """An offscreen `mujoco.Renderer` of `model`; SetupError (with the fix) when OpenGL cannot start."""
+    backend = os.environ.get("MUJOCO_GL", "").lower()
+    if backend not in _OFFSCREEN_GL and not display_available():
+        raise SetupError("offscreen rendering needs OpenGL: set MUJOCO_GL=egl (or osmesa) before "
+                         f"starting Python, or a display; MUJOCO_GL is {backend or 'unset'!r}")
+    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
+    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as e:  # mujoco raises plain Exceptions and FatalError from its GL setup
+        raise SetupError(f"offscreen rendering with MUJOCO_GL={backend or 'unset'} failed: {e}; "
+                         "install the GL library it needs (Debian: libegl1 for egl, libosmesa6 for osmesa)") from e
+
+
+def check_offscreen_rendering() -> None:
+    """SetupError unless an offscreen renderer can start (tried on an empty model, before a run)."""
+    offscreen_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
 
 
 def write_png(path: Path, pixels: np.ndarray) -> None:
@@ -252,18 +272,7 @@ class MujocoBackend(BackendBase):
         Needs an OpenGL context: MUJOCO_GL=egl or osmesa set before Python starts, or a display.
         """
         model, data = self._physics()
-        backend = os.environ.get("MUJOCO_GL", "").lower()
-        if backend not in _OFFSCREEN_GL and not display_available():
-            raise HardwareError("offscreen rendering needs OpenGL: set MUJOCO_GL=egl (or osmesa) before "
-                                f"starting Python, or a display; MUJOCO_GL is {backend or 'unset'!r}")
-        model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-        model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-        try:
-            renderer = mujoco.Renderer(model, height=height, width=width)
-        except Exception as e:  # mujoco raises plain Exceptions and FatalError from its GL setup
-            raise HardwareError(f"offscreen rendering with MUJOCO_GL={backend or 'unset'} failed: {e}; "
-                                "install the GL library it needs (Debian: libegl1 for egl, "
-                                "libosmesa6 for osmesa)") from e
+        renderer = offscreen_renderer(model, width, height)
         try:
             renderer.update_scene(data, camera=CAMERA)
             pixels = renderer.render()
