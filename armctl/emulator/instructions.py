@@ -60,6 +60,7 @@ class InstructionHandler:
         except ValueError:
             name = f"UNKNOWN_0x{packet.instruction:02X}"
         self.bus.count(name)
+        self.bus.heard(packet.id)
         servos = self.bus.answering()
         if packet.instruction in self._group:
             if packet.id == BROADCAST_ID:

@@ -4,9 +4,12 @@
 joint, ids and models from the arm file) to any client that opens `server.port`, such as
 the real dynamixel-sdk. A background thread reads instruction packets (CRC checked; bad
 ones ignored, as a servo does), answers with stuffed status packets after each servo's
-Return Delay Time, and advances the backend to the wall clock: Goal Position goes to
-`backend.command`, Torque Enable to `backend.enable/disable`, and `backend.read()` fills the
-present registers. Faults (`armctl.emulator.faults`) drop or corrupt replies, add latency,
+Return Delay Time, and advances the backend to the wall clock: every `SERVO_PERIOD` each
+servo's profile gives its setpoint to `backend.drive` (the servo firmware's path, not bounded by
+the joint limits: the simulated joint's range is the hard stop), Torque Enable goes to
+`backend.enable/disable`, and `backend.read()` fills the present registers. Overload is raised
+after persistent load at the servo's stall torque; the Bus Watchdog stops a servo that hears
+nothing for its time. Faults (`armctl.emulator.faults`) drop or corrupt replies, add latency,
 remove servos and raise hardware error bits; `stats()` counts what arrived.
 
 The serving thread needs the interpreter lock for every reply, so a server answers on time
@@ -32,7 +35,7 @@ from armctl.errors import HardwareError
 from armctl.hardware.backend import Backend
 from armctl.dynamixel.table import model_named
 from armctl.dynamixel.registers import HardwareErrorBit
-from armctl.dynamixel.codec import PacketReader
+from armctl.dynamixel.codec import BROADCAST_ID, PacketReader
 from armctl.emulator.faults import ErrorInjection, Faults, ServoRemoval
 from armctl.emulator.instructions import InstructionHandler
 from armctl.emulator.servo import VirtualServo
@@ -42,15 +45,19 @@ log = logging.getLogger(__name__)
 POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
 FRESH = 0.001  # [s] present registers older than this are refreshed before a packet is handled
 STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
-# |effort| at or above this fraction of the stall torque counts as overload: a simulated
-# actuator clamps its force at the stall torque, so "above stall" means "saturated".
+# |motor torque| at or above this fraction of the stall torque counts as overload: a simulated
+# actuator clamps its force at the stall torque, so "above stall" means "saturated" (a joint
+# against a hard stop or an obstacle); a free move near the no-load speed reads little torque.
 OVERLOAD_LEVEL = 0.999
+# [s] how often a servo's profile gives its setpoint to the backend (MuJoCo's default timestep)
+SERVO_PERIOD = 0.002
 class BusServer:
     """Protocol 2.0 servos of `arm` on a pseudo-terminal, served from a background thread.
 
     backend: any `Backend` over the arm's joints (default: the ideal `ProfileBackend`);
-    overload_time: [s] |effort| at the stall torque (`OVERLOAD_LEVEL`) for this long raises the
-    overload bit (torque goes off, as Shutdown's default has that bit); firmware: Firmware
+    overload_time: [s] the motor's torque at its stall torque (`OVERLOAD_LEVEL`) for this long
+    raises the overload bit (torque goes off, as Shutdown's default has that bit); the e-manual
+    gives no time, 1 s is a blocked joint's, far longer than any ordinary move pushes; firmware: Firmware
     Version of every servo, or {id: version} (default: the first with Fast Sync Read; older
     servos ignore 0x8A/0x9A as unknown broadcast instructions).
     """
@@ -82,6 +89,9 @@ class BusServer:
         self._pending_removals = list(faults.removals)
         self._pending_errors = list(faults.errors)
         self._over_since: dict[int, float] = {}
+        self._heard: dict[VirtualServo, float] = {}  # bus time of each servo's last instruction packet
+        drive = getattr(backend, "drive", None)  # a backend without one gets commands within the limits
+        self._drive = drive or (lambda setpoints: backend.command(np.clip(setpoints, self._lower, self._upper)))
         self._counts: Counter[str] = Counter()
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -169,14 +179,18 @@ class BusServer:
             self._counts[key] += 1
 
     def goals_changed(self) -> None:
-        """Send every servo's Goal Position to the backend (clipped to the joint limits).
+        """Start a profile on every servo with torque on whose Goal Position was written (now)."""
+        t = self.now()
+        for servo in self.servos:
+            if servo.goal_written and servo.torque_on:
+                servo.start_profile(t)
 
-        Servos with torque off send their present position: their goal register is not in force.
-        """
-        state = self.backend.read()
-        goals = np.array([s.goal_position() if s.torque_on else state.position[i]
-                          for i, s in enumerate(self.servos)])
-        self.backend.command(np.clip(goals, self._lower, self._upper))
+    def heard(self, servo_id: int) -> None:
+        """An instruction packet for `servo_id` (or broadcast) arrived: those servos' Bus Watchdogs restart."""
+        t = self.now()
+        for servo in self.servos:
+            if servo_id in (BROADCAST_ID, servo.id):
+                self._heard[servo] = t
 
     def send(self, delay: float, packet: bytes) -> None:
         """Write one status packet after `delay` [s] plus the latency fault; may drop or corrupt it."""
@@ -226,8 +240,7 @@ class BusServer:
     def _advance(self) -> None:
         """Bring the backend to the wall clock, apply due faults, refresh present registers."""
         t = self.now()
-        if t > self.backend.now():
-            self.backend.wait_until(t)
+        self._run_profiles(t)
         with self._lock:
             due = [r for r in self._pending_removals if r.at <= t]
             self._pending_removals = [r for r in self._pending_removals if r.at > t]
@@ -238,7 +251,17 @@ class BusServer:
             log.info("servo %d removed from the bus at %.3f s", removal.servo_id, t)
         for injection in raised:
             self.servo(injection.servo_id).raise_hardware_error(injection.bit)
+        for servo in self.servos:
+            if servo.watchdog_due(t - self._heard.setdefault(servo, t)):
+                servo.expire_watchdog(t)
         self._sync_present()
+
+    def _run_profiles(self, t: float) -> None:
+        """Step the backend to bus time `t` [s], giving it the servos' setpoints every SERVO_PERIOD."""
+        while self.backend.now() < t:
+            step = min(self.backend.now() + SERVO_PERIOD, t)
+            self._drive(np.array([servo.setpoint(step) for servo in self.servos]))
+            self.backend.wait_until(step)
 
     def _sync_present(self) -> None:
         state = self.backend.read()
@@ -248,6 +271,7 @@ class BusServer:
             self._check_overload(servo, effort, state.time)
 
     def _check_overload(self, servo: VirtualServo, effort: float, t: float) -> None:
+        """Overload after the motor's torque stayed at its stall torque for `overload_time`."""
         if not (servo.torque_on and np.isfinite(effort) and abs(effort) >= OVERLOAD_LEVEL * servo.model.stall_torque):
             self._over_since.pop(servo.id, None)
             return
@@ -259,12 +283,12 @@ class BusServer:
     def _torque_changed(self, servo: VirtualServo, on: bool) -> None:
         joint = self.arm.joints[self.servos.index(servo)].name
         t = self.now()
-        if t > self.backend.now():
-            self.backend.wait_until(t)  # the change happens now, not at the last poll
+        self._run_profiles(t)  # the change happens now, not at the last poll
         if on:
             self.backend.enable([joint])
             self._sync_present()
             servo.set("Goal_Position", servo.get("Present_Position"))
-            self.goals_changed()
+            servo.hold(t)
+            self._drive(np.array([s.setpoint(t) for s in self.servos]))
         else:
             self.backend.disable([joint])

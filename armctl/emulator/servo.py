@@ -6,8 +6,14 @@ registers, undefined addresses, and EEPROM while torque is on; Data Range error 
 register's fixed range; Data Limit error outside a limit set by another register (Goal
 Position within the position limits in Position Control Mode, Goal Velocity within the
 Velocity Limit, ...); Data Length error for a write covering part of a register. A write
-is all or nothing. Motion is not modelled here: the bus feeds present values in with
-`set_present` and reads goals out with `goal_position`.
+is all or nothing.
+
+Motion: a Goal Position written with torque on starts a profile (`armctl.emulator.profile`,
+from Drive Mode, Profile Velocity and Acceleration, re-planned from the present setpoint and its
+speed); the bus asks for the setpoint each instant (`setpoint`) and feeds the joint's state back
+(`set_present`), which also fills Moving, Moving Status, Position/Velocity Trajectory and
+Present Current or Load (the motor's torque through the model's torque constant). The Bus
+Watchdog's expiry (`expire_watchdog`) stops the servo and locks the Goal registers.
 """
 
 from __future__ import annotations
@@ -25,10 +31,20 @@ from armctl.dynamixel.units import (
     radians_to_ticks,
     ticks_to_radians,
 )
+from armctl.emulator.profile import TICKS_PER_RAD, at_rest, plan
 
 log = logging.getLogger(__name__)
 
 ROOM_TEMPERATURE = 25  # [deg C] reported by Present_Temperature
+# Moving Status windows (the e-manual names them, gives no value): the servo is in position within
+# IN_POSITION of the profile's goal once the profile is done, and not following (bit 3) when
+# Present Position is more than FOLLOWING_ERROR from Position Trajectory.
+IN_POSITION = 20  # [ticks] 1.8 deg
+FOLLOWING_ERROR = 100  # [ticks] 8.8 deg
+IN_POSITION_BIT, PROFILE_ONGOING_BIT, FOLLOWING_ERROR_BIT = 0x01, 0x02, 0x08
+WATCHDOG_UNIT = 0.02  # [s] per LSB of Bus Watchdog
+WATCHDOG_EXPIRED = 0xFF  # Bus Watchdog reads -1 (0xFF) once it expired
+GOALS = ("Goal_PWM", "Goal_Current", "Goal_Velocity", "Goal_Position")
 
 
 class VirtualServo:
@@ -46,6 +62,8 @@ class VirtualServo:
                 self._owner[a] = reg
         self.table = bytearray(self._size)
         self.registered: tuple[int, bytes] | None = None  # pending Reg Write
+        self.profile = at_rest(0.0, 0.0)  # the setpoint's motion [ticks, bus time]
+        self.goal_written = False  # a Goal Position arrived that no profile follows yet
         self._factory(keep=())
         self.set("ID", servo_id)
         if firmware is not None:
@@ -120,6 +138,8 @@ class VirtualServo:
             reg = self.model.registers[name]
             if reg.access != "RW" or (reg.area == "EEPROM" and self.torque_on):
                 return ErrorCode.ACCESS
+            if name in GOALS and self.watchdog_expired:
+                return ErrorCode.DATA_RANGE  # Goal registers are locked until Bus Watchdog is written 0
             lo, hi = reg.range
             if not lo <= value <= hi:
                 return ErrorCode.DATA_RANGE
@@ -138,6 +158,8 @@ class VirtualServo:
             return error
         was_on = self.torque_on
         self.table[address: address + len(data)] = data
+        goal = self.model.register("Goal_Position").address
+        self.goal_written |= address <= goal < address + len(data)
         if self.torque_on != was_on:
             if self.torque_on:  # torque on holds the present position (Backend protocol)
                 self.set("Goal_Position", self.get("Present_Position"))
@@ -188,12 +210,53 @@ class VirtualServo:
         log.info("servo %d: hardware error bit %d raised (status 0x%02x)", self.id, bit,
                  self.get("Hardware_Error_Status"))
 
+    @property
+    def watchdog_expired(self) -> bool:
+        return self.get("Bus_Watchdog") == WATCHDOG_EXPIRED
+
+    def watchdog_due(self, silent: float) -> bool:
+        """Whether the Bus Watchdog expires after `silent` [s] without an instruction (torque on only)."""
+        limit = self.get("Bus_Watchdog")
+        return self.torque_on and 0 < limit < WATCHDOG_EXPIRED and silent > limit * WATCHDOG_UNIT
+
+    def expire_watchdog(self, t: float) -> None:
+        """The Bus Watchdog expired at bus time `t` [s]: stop where it is with a zero profile, torque kept."""
+        self.set("Profile_Velocity", 0)
+        self.set("Profile_Acceleration", 0)
+        self.hold(t)
+        self.set("Bus_Watchdog", WATCHDOG_EXPIRED)
+        log.info("servo %d: bus watchdog expired at %.3f s", self.id, t)
+
+    def hold(self, t: float) -> None:
+        """From bus time `t` [s] the setpoint stays at Present Position (torque on, a stop)."""
+        self.profile = at_rest(t, self.get("Present_Position"))
+        self.goal_written = False
+
+    def start_profile(self, t: float) -> None:
+        """A Goal Position was written by bus time `t` [s]: plan its profile from the setpoint's present state."""
+        position, velocity = self.profile.state(t)
+        self.profile = plan(t, position, velocity, self.get("Goal_Position"), drive_mode=self.get("Drive_Mode"),
+                            profile_velocity=self.get("Profile_Velocity"),
+                            profile_acceleration=self.get("Profile_Acceleration"))
+        self.goal_written = False
+
+    def setpoint(self, t: float) -> float:
+        """The profile's setpoint at bus time `t` [s] as a joint angle [rad] (Homing Offset removed)."""
+        ticks = self.profile.state(t)[0] - self.get("Homing_Offset")
+        return ticks_to_radians(ticks, offset=self.offset, direction=self.direction,
+                                resolution=self.model.resolution)
+
     def set_present(self, position: float, velocity: float, effort: float, time: float) -> None:
-        """Present registers from the joint's state: [rad], [rad/s], [N m], backend time [s]."""
+        """Present registers from the joint's state: [rad], [rad/s], motor torque [N m], bus time [s].
+
+        Present Current is the motor's torque through the model's torque constant (stall torque /
+        stall current); models without current sensing give Present Load (0.1 % of the stall torque).
+        """
         model = self.model
         ticks = radians_to_ticks(position, offset=self.offset, direction=self.direction,
                                  resolution=model.resolution)
-        self.set("Present_Position", ticks + self.get("Homing_Offset"))
+        present = ticks + self.get("Homing_Offset")
+        self.set("Present_Position", present)
         raw_velocity = round(self.direction * velocity / model.velocity_unit)
         self.set("Present_Velocity", raw_velocity)
         if not math.isfinite(effort):
@@ -204,19 +267,29 @@ class VirtualServo:
             self.set("Present_Current", round(amps / model.current_unit))
         else:
             self.set("Present_Load", round(servo_effort / model.stall_torque / model.load_unit))
-        self.set("Moving", abs(raw_velocity) > self.get("Moving_Threshold"))
         ticks_per_wrap = model.register("Realtime_Tick").range[1] + 1
         self.set("Realtime_Tick", int(time * (1 / REALTIME_TICK_UNIT)) % ticks_per_wrap)
         self.set("Present_Input_Voltage", round(model.nominal_voltage / VOLTAGE_UNIT))
         self.set("Present_Temperature", ROOM_TEMPERATURE)
-        if not self.torque_on:
-            self.set("Position_Trajectory", self.get("Present_Position"))
+        self._set_motion(present, raw_velocity, time)
 
-    def goal_position(self) -> float:
-        """Goal Position as a joint angle [rad] (Homing Offset removed)."""
-        ticks = self.get("Goal_Position") - self.get("Homing_Offset")
-        return ticks_to_radians(ticks, offset=self.offset, direction=self.direction,
-                                resolution=self.model.resolution)
+    def _set_motion(self, present: int, raw_velocity: int, time: float) -> None:
+        """Position/Velocity Trajectory, Moving Status and Moving at bus time `time` [s]."""
+        if not self.torque_on:
+            self.profile = at_rest(time, present)  # no profile without torque: the setpoint is where it is
+        setpoint, speed = self.profile.state(time)
+        self.set("Position_Trajectory", round(setpoint))
+        self.set("Velocity_Trajectory", round(speed / (self.model.velocity_unit * TICKS_PER_RAD)))
+        status = 0
+        if self.torque_on:
+            ongoing = self.profile.ongoing(time)
+            status = self.profile.kind << 4
+            status |= PROFILE_ONGOING_BIT if ongoing else 0
+            status |= IN_POSITION_BIT if not ongoing and abs(self.profile.goal - present) <= IN_POSITION else 0
+            status |= FOLLOWING_ERROR_BIT if abs(setpoint - present) > FOLLOWING_ERROR else 0
+        self.set("Moving_Status", status)
+        arriving = self.torque_on and not status & IN_POSITION_BIT
+        self.set("Moving", abs(raw_velocity) > self.get("Moving_Threshold") or arriving)
 
     # --- internals --------------------------------------------------------------------
     def _dynamic_limits(self, name: str) -> tuple[int, int] | None:

@@ -6,6 +6,12 @@ goal, the time-optimal profile under those two limits, planned in closed form fr
 joint's present position and velocity whenever the goal changes. Disabled joints stay where
 they are. Time is the model's own clock, advanced by `wait_until` (no sleeping), like a
 simulation in lockstep; the virtual servo bus advances it to the wall clock.
+
+The virtual bus is a servo's firmware: it gives each joint its own profile's setpoint with
+`drive` instead, and an ideal servo follows that setpoint exactly, but no faster than its
+model's no-load speed and not past its hard stop (the joint's limits), where it pushes with its
+stall torque. Effort is the motor's torque: the constant `load` it holds, the stall torque
+against a hard stop, 0 with torque off.
 """
 
 from __future__ import annotations
@@ -79,21 +85,29 @@ class ProfileBackend(BackendBase):
         self._load = np.zeros(n) if load is None else np.asarray(load, dtype=float)
         if self._load.shape != (n,):
             raise ShapeError(f"load: expected {n} torques, got shape {self._load.shape}")
-        servo_speed = [MODELS_BY_NAME[j.servo.model].max_velocity for j in arm.joints]
-        self._vmax = np.minimum([j.max_velocity for j in arm.joints], servo_speed)
+        models = [MODELS_BY_NAME[j.servo.model] for j in arm.joints]
+        self._servo_speed = np.array([m.max_velocity for m in models])
+        self._stall = np.array([m.stall_torque for m in models])
+        self._vmax = np.minimum([j.max_velocity for j in arm.joints], self._servo_speed)
         self._amax = np.array([j.max_acceleration for j in arm.joints], dtype=float)
         self._time = 0.0
         self._goal = np.clip(start, self.lower, self.upper)
         self._connected = False
         self._plans = [self._rest(p) for p in self._goal]
         self._enabled = np.zeros(n, dtype=bool)
+        self._setpoint = np.full(n, np.nan)  # [rad] drive()'s setpoints; NaN: the trapezoids rule
+        self._driven_velocity = np.zeros(n)  # [rad/s] of the driven joints over the last step
 
     def _rest(self, position: float) -> Trapezoid:
         return Trapezoid(self._time, float(position), 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, float(position))
 
+    def _driven(self) -> np.ndarray:
+        return self._enabled & ~np.isnan(self._setpoint)
+
     def _states(self) -> tuple[np.ndarray, np.ndarray]:
         states = [plan.state(self._time) for plan in self._plans]
-        return np.array([p for p, _ in states]), np.array([v for _, v in states])
+        velocity = np.array([v for _, v in states])
+        return np.array([p for p, _ in states]), np.where(self._driven(), self._driven_velocity, velocity)
 
     def _replan(self, mask: np.ndarray) -> None:
         position, velocity = self._states()
@@ -138,24 +152,54 @@ class ProfileBackend(BackendBase):
         """Torque off: an ideal joint without torque stops dead where it is."""
         mask = self._mask(indices)
         self._enabled &= ~mask
+        self._setpoint[mask] = np.nan
         self._replan(mask)
 
     # --- cycle ------------------------------------------------------------------------
     def _command(self, positions: np.ndarray) -> None:
         """Goal positions (n,) [rad]; the enabled joints replan."""
         goal = np.clip(positions, self.lower, self.upper)  # within LIMIT_SLACK of them already
-        changed = goal != self._goal
+        changed = (goal != self._goal) | self._driven()
+        self._setpoint[:] = np.nan
         self._goal = goal
         self._replan(changed & self._enabled)
 
+    def drive(self, setpoints) -> None:
+        """The servos' own position setpoints (n,) [rad], not bounded by the joint limits (see module doc).
+
+        The emulated servo firmware's path; the control loop's is `command`, which keeps to the limits.
+        """
+        self.require_connected()
+        setpoints = np.asarray(setpoints, dtype=float)
+        if setpoints.shape != self._setpoint.shape:
+            raise ShapeError(f"drive: expected {self._setpoint.size} setpoints, got shape {setpoints.shape}")
+        self._setpoint = np.where(self._enabled, setpoints, np.nan)
+
+    def _pushing(self, position: np.ndarray) -> np.ndarray:
+        """(n,) -1, 0 or +1: a driven joint held at a hard stop by a setpoint beyond it, and which way."""
+        beyond = np.where(self._setpoint > self.upper, 1.0, np.where(self._setpoint < self.lower, -1.0, 0.0))
+        at_stop = np.isclose(position, np.where(beyond > 0, self.upper, self.lower), rtol=0, atol=1e-12)
+        return np.where(self._driven() & at_stop, beyond, 0.0)
+
     def _read(self) -> JointState:
         position, velocity = self._states()
-        effort = np.where(self._enabled, self._load, 0.0)
+        pushing = self._pushing(position)
+        effort = np.where(pushing != 0, pushing * self._stall, np.where(self._enabled, self._load, 0.0))
         return JointState(self._time, position, velocity, effort)
 
     def now(self) -> float:
         return self._time
 
     def _wait_until(self, t: float) -> None:
-        """Advance the model clock to `t` [s] (no-op if `t` is not ahead)."""
-        self._time = max(self._time, t)
+        """Advance the model clock to `t` [s] (no-op if `t` is not ahead); driven joints step to their setpoints."""
+        dt = t - self._time
+        if dt <= 0:
+            return
+        driven = self._driven()
+        position, _ = self._states()
+        reach = self._servo_speed * dt
+        moved = np.clip(position + np.clip(self._setpoint - position, -reach, reach), self.lower, self.upper)
+        self._time = t
+        for i in np.flatnonzero(driven):
+            self._plans[i] = self._rest(moved[i])
+        self._driven_velocity = np.where(driven, (moved - position) / dt, 0.0)

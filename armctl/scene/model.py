@@ -102,8 +102,9 @@ def _add_actuator(spec: mujoco.MjSpec, index: int, joint, dynamics: ServoDynamic
     actuator.target = joint.name
     actuator.trntype = mujoco.mjtTrn.mjTRN_JOINT
     actuator.set_to_position(kp=dynamics.kp)
-    actuator.ctrlrange = joint.limits
-    actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    # No control range: a servo's position controller takes any setpoint, the joint's range is its
+    # hard stop. Backend.command keeps the control loop's commands within the limits.
+    actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
     actuator.forcerange = [-dynamics.force_limit, dynamics.force_limit]
     actuator.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
     actuator.group = index  # its own group, so MujocoBackend can disable it alone

@@ -391,7 +391,7 @@ def test_present_velocity_follows_the_profile(bus, sdk):
     assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
     assert ph.write4ByteTxRx(port, 1, GOAL, 2048 + 1500) == (COMM_SUCCESS, 0)
     model = MODELS_BY_NAME["XM430-W350"]
-    vmax = min(3.0, model.max_velocity) / model.velocity_unit  # [LSB]
+    vmax = model.max_velocity / model.velocity_unit  # [LSB] factory Profile Velocity 0: no profile, full speed
     speeds = []
     for _ in range(20):
         speeds.append(to_signed32(ph.read4ByteTxRx(port, 1, 128)[0]))

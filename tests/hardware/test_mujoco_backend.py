@@ -91,7 +91,7 @@ def test_model_matches_spec(make_arm):
         actuator = model.actuator(joint.name)
         assert actuator.trnid[0] == hinge.id
         assert actuator.gainprm[0] == dyn.kp and actuator.biasprm[1] == -dyn.kp
-        assert tuple(actuator.ctrlrange) == joint.limits and actuator.ctrllimited
+        assert not actuator.ctrllimited  # a servo takes any setpoint: the joint's range is the hard stop
         assert tuple(actuator.forcerange) == (-dyn.force_limit, dyn.force_limit) and actuator.forcelimited
         assert hinge.damping == dyn.damping and hinge.armature == dyn.armature
         assert hinge.frictionloss == dyn.frictionloss
@@ -249,7 +249,8 @@ def test_steady_state_error_is_gravity_over_kp(backend, friction):
     band = model.dof_frictionloss / kp if friction else np.zeros(4)
     assert abs(expected[1]) > 0.005 and abs(expected[1]) > 2 * band[1]  # the shoulder really sags
     np.testing.assert_array_less(np.abs((REACH_OUT - state.position) - expected), band + 1e-6)
-    np.testing.assert_allclose(state.effort, kp * (REACH_OUT - state.position), rtol=1e-9, atol=1e-12)
+    back_emf = data.qfrc_damper[[model.joint(j.name).dofadr[0] for j in backend.arm.joints]]
+    np.testing.assert_allclose(state.effort, kp * (REACH_OUT - state.position) + back_emf, rtol=1e-9, atol=1e-12)
 
 
 def test_saturated_joint_tops_out_at_the_no_load_speed(backend):
@@ -407,7 +408,7 @@ def test_weak_servo_sags_and_obeys_its_force_limit(backend):
     backend.set_force_limit("shoulder", 0.05)
     backend.wait_until(0.5)
     state = backend.read()
-    assert abs(state.effort[1]) <= 0.05 + 1e-12
+    assert abs(backend.data.actuator_force[1]) <= 0.05 + 1e-12  # effort adds the back-EMF of the sagging joint
     assert abs(state.position[1] - REACH_OUT[1]) > 0.1
     backend.clear_faults()
     np.testing.assert_array_equal(backend.model.actuator_forcerange[1], [-4.1, 4.1])

@@ -160,14 +160,28 @@ class MujocoBackend(BackendBase):
         return self._physics()[1]
 
     def _read(self) -> JointState:
-        """Positions [rad], velocities [rad/s] and actuator torques [N m] at simulation time."""
+        """Positions [rad], velocities [rad/s] and motor torques [N m] at simulation time.
+
+        The motor's torque is what a servo's current measures: the actuator's force less the
+        back-EMF, which the model carries as joint damping (`scene.actuators`). A free joint near
+        its no-load speed reads little; a blocked one reads its stall torque; torque off reads 0.
+        """
         data = self._data
+        motor = data.actuator_force[self._actuator] + data.qfrc_damper[self._dof]
         return JointState(time=float(data.time), position=data.qpos[self._qpos].copy(),
-                          velocity=data.qvel[self._dof].copy(),
-                          effort=data.actuator_force[self._actuator].copy())
+                          velocity=data.qvel[self._dof].copy(), effort=np.where(self.enabled(), motor, 0.0))
 
     def _command(self, positions: np.ndarray) -> None:
         self._data.ctrl[self._actuator] = positions
+
+    def drive(self, setpoints) -> None:
+        """The servos' own position setpoints (n,) [rad], not bounded by the joint limits.
+
+        The emulated servo firmware's path (the control loop's is `command`, which keeps to the
+        limits): a setpoint past a joint's range drives it into its hard stop, the range.
+        """
+        self._physics()
+        self._data.ctrl[self._actuator] = setpoints
 
     def set_positions(self, positions: np.ndarray) -> None:
         """Place the arm at `positions` (n,) [rad] at rest; enabled joints hold there."""
