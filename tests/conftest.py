@@ -61,6 +61,25 @@ def patient_sdk(monkeypatch):
     monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 100)
 
 
+
+@pytest.fixture
+def sdk(patient_sdk):
+    """(port handler, packet handler) factory for a running virtual bus; the ports close after the test."""
+    from dynamixel_sdk import PacketHandler, PortHandler
+
+    opened = []
+
+    def connect(bus):
+        port = PortHandler(bus.port)
+        assert port.openPort()
+        opened.append(port)
+        return port, PacketHandler(2.0)
+
+    yield connect
+    for port in opened:
+        port.closePort()
+
+
 def mixed_arm() -> ArmSpec:
     """Three joints on three models (XM430, XL430 reporting load, XL330), one mirrored with an offset:
     the virtual bus's and the ideal servos' test arm."""

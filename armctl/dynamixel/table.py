@@ -88,7 +88,7 @@ _X_SERIES = (
     ("ID", 7, 1, "RW", 1, 0, 252, False),
     ("Baud_Rate", 8, 1, "RW", 1, 0, 7, False),
     ("Return_Delay_Time", 9, 1, "RW", 250, 0, 254, False),  # 2 [us] units
-    ("Drive_Mode", 10, 1, "RW", 0, 0, 5, False),
+    ("Drive_Mode", 10, 1, "RW", 0, 0, 13, False),  # bit 0 reverse, 2 time-based profile, 3 torque on by goal
     ("Operating_Mode", 11, 1, "RW", 3, 0, 16, False),
     ("Secondary_ID", 12, 1, "RW", 255, 0, 255, False),  # 253..255 disable it
     ("Protocol_Type", 13, 1, "RW", 2, 1, 2, False),
@@ -164,6 +164,7 @@ _GAINS_XL330_M077 = {"Velocity_I_Gain": 400, "Velocity_P_Gain": 40, "Position_I_
 _XL330_COMMON = {"Baud_Rate": (1, 0, 6), "Protocol_Type": (2, 2, 22), "Temperature_Limit": 70,
                  "Max_Voltage_Limit": (70, 31, 70), "Min_Voltage_Limit": (35, 31, 70),
                  "Current_Limit": (1750, 0, 1750), "Shutdown": 53}
+_X540_DRIVE_MODE = {"Drive_Mode": (0, 0, 15)}  # X540 also has bit 1: leader/follower (dual joint)
 _MODEL_DATA = {
     "XL330-M077": (1190, "xl330-m077",
                    {**_XL330_COMMON, **_GAINS_XL330_M077, "Velocity_Limit": (1620, 0, 2047)},
@@ -178,19 +179,19 @@ _MODEL_DATA = {
                     "Position_D_Gain": 4000, "Position_P_Gain": 640},
                    None, 1.4, 57, 11.1, 0.0572, 1.3),
     "XC430-W150": (1070, "xc430-w150",
-                   {"Drive_Mode": (0, 0, 1), "Max_Voltage_Limit": (160, 60, 160),
+                   {"Max_Voltage_Limit": (160, 60, 160),
                     "Min_Voltage_Limit": (60, 60, 160), "Velocity_Limit": 460, "Position_P_Gain": 460},
                    None, 1.6, 106, 12.0, 0.065, 1.4),
     "XM430-W210": (1030, "xm430-w210", {"Velocity_Limit": 330}, 0.00269, 3.0, 77, 12.0, 0.082, 2.3),
-    "XM430-W350": (1020, "xm430-w350", {"Drive_Mode": (0, 0, 1), "Velocity_Limit": 200},
+    "XM430-W350": (1020, "xm430-w350", {"Velocity_Limit": 200},
                    0.00269, 4.1, 46, 12.0, 0.082, 2.3),
-    "XM540-W150": (1130, "xm540-w150", {"Current_Limit": (2047, 0, 2047), "Velocity_Limit": 380},
+    "XM540-W150": (1130, "xm540-w150", {**_X540_DRIVE_MODE, "Current_Limit": (2047, 0, 2047), "Velocity_Limit": 380},
                    0.00269, 7.3, 53, 12.0, 0.165, 4.4),
-    "XM540-W270": (1120, "xm540-w270", {"Current_Limit": (2047, 0, 2047), "Velocity_Limit": 128},
+    "XM540-W270": (1120, "xm540-w270", {**_X540_DRIVE_MODE, "Current_Limit": (2047, 0, 2047), "Velocity_Limit": 128},
                    0.00269, 10.6, 30, 12.0, 0.165, 4.4),
     # XH430-W350 is Model Number 1000 on its e-manual page (1010 is the XH430-W210's).
     "XH430-W350": (1000, "xh430-w350",
-                   {"Drive_Mode": (0, 0, 1), "Current_Limit": (648, 0, 648), "Velocity_Limit": 130,
+                   {"Current_Limit": (648, 0, 648), "Velocity_Limit": 130,
                     "Position_P_Gain": 900},
                    0.00269, 3.4, 30, 12.0, 0.082, 1.3),
 }

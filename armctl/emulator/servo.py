@@ -44,6 +44,8 @@ FOLLOWING_ERROR = 100  # [ticks] 8.8 deg
 IN_POSITION_BIT, PROFILE_ONGOING_BIT, FOLLOWING_ERROR_BIT = 0x01, 0x02, 0x08
 WATCHDOG_UNIT = 0.02  # [s] per LSB of Bus Watchdog
 WATCHDOG_EXPIRED = 0xFF  # Bus Watchdog reads -1 (0xFF) once it expired
+TORQUE_ON_BY_GOAL = 0b1000  # Drive Mode bit 3
+POSITION_MODES = (OperatingMode.POSITION, OperatingMode.EXTENDED_POSITION, OperatingMode.CURRENT_BASED_POSITION)
 GOALS = ("Goal_PWM", "Goal_Current", "Goal_Velocity", "Goal_Position")
 
 
@@ -159,11 +161,18 @@ class VirtualServo:
         was_on = self.torque_on
         self.table[address: address + len(data)] = data
         goal = self.model.register("Goal_Position").address
-        self.goal_written |= address <= goal < address + len(data)
+        new_goal = address <= goal < address + len(data)
+        by_goal = new_goal and not was_on and self.get("Drive_Mode") & TORQUE_ON_BY_GOAL
+        if by_goal and not self.get("Hardware_Error_Status") & self.get("Shutdown"):
+            self.set("Torque_Enable", 1)  # Drive Mode bit 3: a goal turns the torque on and is then followed
+        written = self.get("Goal_Position")
         if self.torque_on != was_on:
             if self.torque_on:  # torque on holds the present position (Backend protocol)
                 self.set("Goal_Position", self.get("Present_Position"))
             self._notify_torque()
+        if new_goal:
+            self.set("Goal_Position", written)
+            self.goal_written = True
         return ErrorCode.NONE
 
     def reg_write(self, address: int, data: bytes) -> int:
@@ -233,12 +242,17 @@ class VirtualServo:
         self.goal_written = False
 
     def start_profile(self, t: float) -> None:
-        """A Goal Position was written by bus time `t` [s]: plan its profile from the setpoint's present state."""
+        """A Goal Position was written by bus time `t` [s]: plan its profile from the setpoint's present state.
+
+        Only the position modes follow Goal Position; in the others (not modelled) the servo holds.
+        """
+        self.goal_written = False
+        if self.get("Operating_Mode") not in POSITION_MODES:
+            return
         position, velocity = self.profile.state(t)
         self.profile = plan(t, position, velocity, self.get("Goal_Position"), drive_mode=self.get("Drive_Mode"),
                             profile_velocity=self.get("Profile_Velocity"),
                             profile_acceleration=self.get("Profile_Acceleration"))
-        self.goal_written = False
 
     def setpoint(self, t: float) -> float:
         """The profile's setpoint at bus time `t` [s] as a joint angle [rad] (Homing Offset removed)."""

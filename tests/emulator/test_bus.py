@@ -10,12 +10,10 @@ import select
 import time
 from pathlib import Path
 
-import dynamixel_sdk.port_handler
 import numpy as np
 import pytest
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite,
-    PacketHandler, PortHandler,
 )
 
 from conftest import mixed_arm
@@ -31,28 +29,6 @@ from armctl.dynamixel.units import radians_to_ticks
 GOAL, PRESENT, TORQUE, LED, HW_ERROR = 116, 132, 64, 65, 70
 ACCESS, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, RESULT_FAIL, INSTRUCTION_ERROR = 7, 4, 5, 6, 1, 2
 REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture
-def sdk(monkeypatch):
-    """(port handler, packet handler) factory for a running bus.
-
-    The SDK's reply timeout is 2 x LATENCY_TIMER + 2 ms (34 ms): a loaded 2-core CI runner can
-    delay the bus thread that long. LATENCY_TIMER is the knob the SDK documents for slow
-    adapters; 100 ms makes these tests independent of the machine's load.
-    """
-    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 100)
-    opened = []
-
-    def connect(bus):
-        port = PortHandler(bus.port)
-        assert port.openPort()
-        opened.append(port)
-        return port, PacketHandler(2.0)
-
-    yield connect
-    for port in opened:
-        port.closePort()
 
 
 @pytest.fixture

@@ -106,8 +106,7 @@ def test_is_a_backend_and_connect_configures_every_servo(vbus):
             assert servo.get("Return_Delay_Time") == 10  # 2 us units
             unit = 0.229 * 2 * math.pi / 60  # [rad/s] per LSB, e-manual
             assert servo.get("Profile_Velocity") == math.ceil(joint.max_velocity / unit)
-            acceleration_unit = 214.577 * 2 * math.pi / 3600  # [rad/s^2] per LSB, e-manual
-            assert servo.get("Profile_Acceleration") == math.ceil(joint.max_acceleration / acceleration_unit)
+            assert servo.get("Profile_Acceleration") == 0  # a streamed plan must not trail a servo-side ramp
     assert PROFILE_ACCELERATION_UNIT == pytest.approx(214.577 * RPM / 60)
 
 

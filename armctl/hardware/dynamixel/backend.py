@@ -32,7 +32,6 @@ from armctl.hardware.dynamixel.bus import DynamixelBus, check_latency_timer
 from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, MODELS_BY_NUMBER, ServoModel
 from armctl.dynamixel.registers import Block, OperatingMode, Register, decode_hardware_error
 from armctl.dynamixel.units import (
-    PROFILE_ACCELERATION_UNIT,
     RETURN_DELAY_UNIT,
     VOLTAGE_UNIT,
     radians_to_ticks,
@@ -214,8 +213,11 @@ class DynamixelBackend(BackendBase):
                         "profile capped", bus.servo(sid), joint.max_velocity, limit, limit * servo.model.velocity_unit)
             velocity = limit
         bus.write(sid, reg("Profile_Velocity"), _profile(reg("Profile_Velocity"), velocity))
-        acceleration = math.ceil(joint.max_acceleration / PROFILE_ACCELERATION_UNIT)
-        bus.write(sid, reg("Profile_Acceleration"), _profile(reg("Profile_Acceleration"), acceleration))
+        # No acceleration limit in the servo: its velocity-based profile re-plans to rest at every
+        # goal, so a plan streamed at speed v would trail it by v^2 / (2 Profile Acceleration)
+        # (14 deg at armctl-4's 80 % of 180 deg/s and 720 deg/s^2). The plan keeps max_acceleration;
+        # Profile Velocity caps the speed of any goal.
+        bus.write(sid, reg("Profile_Acceleration"), 0)
         status = bus.read(sid, reg("Hardware_Error_Status"))
         if status:
             bus.raise_hardware_error(sid, status)
