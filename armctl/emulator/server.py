@@ -36,6 +36,7 @@ from armctl.hardware.backend import Backend
 from armctl.dynamixel.table import model_named
 from armctl.dynamixel.registers import HardwareErrorBit
 from armctl.dynamixel.codec import BROADCAST_ID, PacketReader
+from armctl.dynamixel.units import ticks_to_radians
 from armctl.emulator.faults import ErrorInjection, Faults, ServoRemoval
 from armctl.emulator.instructions import InstructionHandler
 from armctl.emulator.servo import VirtualServo
@@ -82,6 +83,9 @@ class BusServer:
                                  direction=joint.servo.direction, firmware=version)
             servo.torque_changed = self._torque_changed
             self.servos.append(servo)
+        self._offsets = np.array([s.offset for s in self.servos])
+        self._directions = np.array([s.direction for s in self.servos])
+        self._resolution = np.array([s.model.resolution for s in self.servos])
         self._lower = np.array([j.limits[0] for j in arm.joints])
         self._upper = np.array([j.limits[1] for j in arm.joints])
         self._handler = InstructionHandler(self)
@@ -256,11 +260,20 @@ class BusServer:
                 servo.expire_watchdog(t)
         self._sync_present()
 
+    def _setpoints(self, t: float) -> np.ndarray:
+        """(n,) the servos' setpoints at bus time `t` [s] as joint angles [rad]."""
+        ticks = np.array([servo.setpoint(t) for servo in self.servos])
+        return ticks_to_radians(ticks, offset=self._offsets, direction=self._directions,
+                                resolution=self._resolution)
+
     def _run_profiles(self, t: float) -> None:
-        """Step the backend to bus time `t` [s], giving it the servos' setpoints every SERVO_PERIOD."""
+        """Step the backend to bus time `t` [s], giving it the servos' setpoints every SERVO_PERIOD
+        while a profile is under way (one step to `t` when every setpoint rests)."""
         while self.backend.now() < t:
-            step = min(self.backend.now() + SERVO_PERIOD, t)
-            self._drive(np.array([servo.setpoint(step) for servo in self.servos]))
+            start = self.backend.now()
+            moving = any(servo.torque_on and servo.profile.ongoing(start) for servo in self.servos)
+            step = min(start + SERVO_PERIOD, t) if moving else t
+            self._drive(self._setpoints(step))
             self.backend.wait_until(step)
 
     def _sync_present(self) -> None:
@@ -289,6 +302,6 @@ class BusServer:
             self._sync_present()
             servo.set("Goal_Position", servo.get("Present_Position"))
             servo.hold(t)
-            self._drive(np.array([s.setpoint(t) for s in self.servos]))
+            self._drive(self._setpoints(t))
         else:
             self.backend.disable([joint])

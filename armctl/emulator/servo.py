@@ -29,7 +29,6 @@ from armctl.dynamixel.units import (
     RETURN_DELAY_UNIT,
     VOLTAGE_UNIT,
     radians_to_ticks,
-    ticks_to_radians,
 )
 from armctl.emulator.profile import TICKS_PER_RAD, at_rest, plan
 
@@ -255,10 +254,11 @@ class VirtualServo:
                             profile_acceleration=self.get("Profile_Acceleration"))
 
     def setpoint(self, t: float) -> float:
-        """The profile's setpoint at bus time `t` [s] as a joint angle [rad] (Homing Offset removed)."""
-        ticks = self.profile.state(t)[0] - self.get("Homing_Offset")
-        return ticks_to_radians(ticks, offset=self.offset, direction=self.direction,
-                                resolution=self.model.resolution)
+        """The profile's setpoint at bus time `t` [s] in ticks of the servo's own sense (Homing Offset removed).
+
+        `ticks_to_radians` with the servo's offset and direction makes it a joint angle.
+        """
+        return self.profile.state(t)[0] - self.get("Homing_Offset")
 
     def set_present(self, position: float, velocity: float, effort: float, time: float) -> None:
         """Present registers from the joint's state: [rad], [rad/s], motor torque [N m], bus time [s].

@@ -178,7 +178,7 @@ class ProfileBackend(BackendBase):
     def _pushing(self, position: np.ndarray) -> np.ndarray:
         """(n,) -1, 0 or +1: a driven joint held at a hard stop by a setpoint beyond it, and which way."""
         beyond = np.where(self._setpoint > self.upper, 1.0, np.where(self._setpoint < self.lower, -1.0, 0.0))
-        at_stop = np.isclose(position, np.where(beyond > 0, self.upper, self.lower), rtol=0, atol=1e-12)
+        at_stop = np.where(beyond > 0, position >= self.upper, position <= self.lower)  # clipped there
         return np.where(self._driven() & at_stop, beyond, 0.0)
 
     def _read(self) -> JointState:
@@ -202,4 +202,5 @@ class ProfileBackend(BackendBase):
         self._time = t
         for i in np.flatnonzero(driven):
             self._plans[i] = self._rest(moved[i])
-        self._driven_velocity = np.where(driven, (moved - position) / dt, 0.0)
+        stopped = (moved <= self.lower) | (moved >= self.upper)  # at a hard stop: no speed left
+        self._driven_velocity = np.where(driven & ~stopped, (moved - position) / dt, 0.0)

@@ -63,3 +63,26 @@ def test_profile_replans_from_motion_within_its_limits(first, second, switch):
     assert np.all(np.abs(velocities) <= vmax + 1e-9)
     assert np.all(np.abs(np.diff(velocities)) <= amax * dt + 1e-9)
     assert backend.read().position[0] == pytest.approx(second, abs=1e-9) and velocities[-1] == 0.0
+
+
+def test_driven_joint_follows_its_setpoint_up_to_the_no_load_speed_and_pushes_at_a_hard_stop():
+    """`drive` (the virtual bus's servos): an ideal follower capped at the servo's no-load speed, stopped by
+    the joint's range (+-2.5 rad) with its stall torque."""
+    arm = mixed_arm()
+    backend = ProfileBackend(arm, load=[0.2, 0.0, 0.0])
+    backend.connect()
+    backend.enable(["j0"])
+    model = MODELS_BY_NAME["XM430-W350"]
+    backend.drive([0.01, 1.0, 0.0])  # j1 has torque off: it stays
+    backend.wait_until(0.01)
+    state = backend.read()
+    assert state.position[0] == pytest.approx(0.01) and state.velocity[0] == pytest.approx(1.0)
+    assert state.position[1] == 0.0 and state.effort[0] == 0.2  # free: the load it holds
+    backend.drive([3.0, 0.0, 0.0])  # beyond the hard stop
+    backend.wait_until(0.11)
+    assert backend.read().velocity[0] == pytest.approx(model.max_velocity)  # capped: 4.8 rad/s
+    backend.wait_until(2.0)
+    state = backend.read()
+    assert state.position[0] == 2.5 and state.velocity[0] == 0.0 and state.effort[0] == model.stall_torque
+    backend.disable(["j0"])
+    assert backend.read().effort[0] == 0.0
