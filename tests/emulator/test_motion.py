@@ -19,6 +19,7 @@ from armctl.config import find_arm, load_arm
 from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.dynamixel.units import radians_to_ticks
 from armctl.emulator import VirtualBus
+from armctl.hardware.profile import ProfileBackend
 
 (DRIVE_MODE, MIN_LIMIT, MAX_LIMIT, TORQUE, WATCHDOG, HW_ERROR, ACCELERATION, VELOCITY, GOAL, TICK,
  TRAJECTORY) = 10, 52, 48, 64, 98, 70, 108, 112, 116, 120, 140
@@ -231,3 +232,13 @@ def test_torque_on_by_goal_update(sdk):
         ok(write(port, ph, 1, GOAL, start + 200))
         assert ph.read1ByteTxRx(port, 1, TORQUE)[0] == 1
         assert follow(port, ph, 1, lambda s: not s.moving)[-1].position == start + 200
+
+
+def test_models_without_current_sensing_report_present_load(sdk):
+    """XL430-W250 (servo 2, mirrored): 126 is Present Load, 0.1 % of the 1.4 N m stall torque, in the servo's sense."""
+    arm = mixed_arm()
+    with VirtualBus(arm, backend=ProfileBackend(arm, load=[0.0, 0.7, 0.0])) as bus:
+        port, ph = sdk(bus)
+        ok(write(port, ph, 2, TORQUE, 1, 1))
+        load = ph.read2ByteTxRx(port, 2, 126)[0]
+        assert load - (1 << 16) == round(-0.7 / 1.4 / 0.001)  # -500: half the maximum, mirrored
