@@ -10,12 +10,10 @@ import select
 import time
 from pathlib import Path
 
-import dynamixel_sdk.port_handler
 import numpy as np
 import pytest
 from dynamixel_sdk import (
     COMM_RX_TIMEOUT, COMM_SUCCESS, GroupBulkRead, GroupBulkWrite, GroupSyncRead, GroupSyncWrite,
-    PacketHandler, PortHandler,
 )
 
 from conftest import mixed_arm
@@ -31,28 +29,6 @@ from armctl.dynamixel.units import radians_to_ticks
 GOAL, PRESENT, TORQUE, LED, HW_ERROR = 116, 132, 64, 65, 70
 ACCESS, DATA_RANGE, DATA_LENGTH, DATA_LIMIT, RESULT_FAIL, INSTRUCTION_ERROR = 7, 4, 5, 6, 1, 2
 REPO = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture
-def sdk(monkeypatch):
-    """(port handler, packet handler) factory for a running bus.
-
-    The SDK's reply timeout is 2 x LATENCY_TIMER + 2 ms (34 ms): a loaded 2-core CI runner can
-    delay the bus thread that long. LATENCY_TIMER is the knob the SDK documents for slow
-    adapters; 100 ms makes these tests independent of the machine's load.
-    """
-    monkeypatch.setattr(dynamixel_sdk.port_handler, "LATENCY_TIMER", 100)
-    opened = []
-
-    def connect(bus):
-        port = PortHandler(bus.port)
-        assert port.openPort()
-        opened.append(port)
-        return port, PacketHandler(2.0)
-
-    yield connect
-    for port in opened:
-        port.closePort()
 
 
 @pytest.fixture
@@ -391,7 +367,7 @@ def test_present_velocity_follows_the_profile(bus, sdk):
     assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (COMM_SUCCESS, 0)
     assert ph.write4ByteTxRx(port, 1, GOAL, 2048 + 1500) == (COMM_SUCCESS, 0)
     model = MODELS_BY_NAME["XM430-W350"]
-    vmax = min(3.0, model.max_velocity) / model.velocity_unit  # [LSB]
+    vmax = model.max_velocity / model.velocity_unit  # [LSB] factory Profile Velocity 0: no profile, full speed
     speeds = []
     for _ in range(20):
         speeds.append(to_signed32(ph.read4ByteTxRx(port, 1, 128)[0]))
