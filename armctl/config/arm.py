@@ -25,6 +25,7 @@ MAX_GROUP_JOINTS = 3  # a 3-joint group reaches every orientation; more would be
 SERVO_IDS = (0, MAX_ID)  # Protocol 2.0 ids; 253 is reserved, 254 is broadcast
 PROTOCOLS = (2.0,)  # armctl speaks Dynamixel Protocol 2.0 only
 DEFAULT_MAX_ACCELERATION = 20.0  # [rad/s^2] when the arm file gives none
+DEFAULT_LINK_RADIUS = 0.012  # [m] a link capsule's radius when the arm file gives none
 
 
 class AngleUnit(NamedTuple):
@@ -68,6 +69,11 @@ def check_direction(direction: int) -> None:
 def check_axis(axis: np.ndarray) -> None:
     if not np.linalg.norm(axis) > 0:
         raise ValueError(f"expected a non-zero axis, got {_show_vector(axis)}")
+
+
+def check_link_radius(radius: float) -> None:
+    if not 0 < radius <= 0.1:
+        raise ValueError(f"expected a radius in metres, 0 < r <= 0.1, got {radius:g}")
 
 
 def check_limits(limits: tuple[float, float], unit: AngleUnit = RADIAN) -> None:
@@ -267,10 +273,15 @@ class ArmSpec(_ValueEquality):
     source: Path | None = None  # the file it was read from
     description: str = ""  # free text for people
     torque_off_on_exit: bool = True  # False: servos keep holding when armctl exits
+    link_radius: float = DEFAULT_LINK_RADIUS  # [m] of the capsule from each joint to the next
+    clearance: float | None = None  # [m] kept from table, self and obstacles; None: the default
+    obstacles: tuple = ()  # config.obstacles.Obstacle, declared in the arm file
 
     def __post_init__(self):
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "tool", _frozen_vector(self.tool, 3, "tool"))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        _apply("link_radius", check_link_radius, self.link_radius)
         if not self.joints:
             raise ValueError("joints: expected at least one joint")
         entries = [ChainEntry(j.name, j.group, j.servo.id, j.servo.model) for j in self.joints]

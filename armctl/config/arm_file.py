@@ -10,11 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from armctl.config.arm import (DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS,
+from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS,
                                AngleUnit, ArmSpec, BusSpec, ChainEntry, JointSpec, ServoSpec,
                                chain_problems, check_axis, check_choice, check_direction,
-                               check_limits, check_positive, check_servo_id, check_speed,
+                               check_limits, check_link_radius, check_positive, check_servo_id, check_speed,
                                check_travel)
+from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
                                     choice, integer, number, numbers, read_yaml, sequence, text)
 from armctl.errors import ConfigError, ConfigProblem
@@ -103,16 +104,21 @@ def _read_arm(root: Node, problems: Problems, path: Path) -> ArmSpec | None:
     items = sequence(joints_node, problems, at_least=1, what="joint") if joints_node else []
     read = [_read_joint(item, problems, unit) for item in items]
     tool = top.required("tool", numbers(3))
+    link_radius = top.optional("link_radius", checked(number, check_link_radius), DEFAULT_LINK_RADIUS)
+    clearance = read_clearance(top.get("clearance", required=False), problems)
+    obstacles = read_obstacles(top.get("obstacles", required=False), unit.radians if unit else 1.0, problems)
     top.finish()
 
     for problem in chain_problems([entry for _, entry, _ in read], baudrate):
         problems.add(read[problem.joint][2].get(problem.field), problem.message,
                      field=f"{items[problem.joint].path}.{problem.field}")
     joints = [joint for joint, _, _ in read]
-    if len(problems) or not _valid(name, description, bus, torque_off, tool) or None in joints:
+    if len(problems) or not _valid(name, description, bus, torque_off, tool, link_radius, clearance) \
+            or None in joints:
         return None
     return ArmSpec(name=name, joints=tuple(joints), tool=tool, bus=bus, source=path,
-                   description=description, torque_off_on_exit=torque_off)
+                   description=description, torque_off_on_exit=torque_off, link_radius=link_radius,
+                   clearance=clearance, obstacles=obstacles)
 
 
 def _read_bus(node: Node | None, problems: Problems) -> tuple[BusSpec | Any, int | None]:

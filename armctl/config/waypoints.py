@@ -16,6 +16,8 @@ import numpy as np
 
 from armctl import rotation
 from armctl.config.arm import GROUPS, UNITS
+from armctl.config.obstacles import Obstacle, read_clearance, read_obstacles
+from armctl.config.orientations import describe_forms, forms_present, read_form
 from armctl.config.yamltree import (
     INVALID, Mapping, Node, Problems, checked, choice, number, numbers, read_yaml, sequence, text,
 )
@@ -26,7 +28,6 @@ from armctl.trajectory.timing import EASINGS
 log = logging.getLogger(__name__)
 
 FRAMES = ("local", "world")  # a group target's frame: its parent link's, or the world (base) frame
-_NORM_TOLERANCE = 1e-6  # a quaternion further than this from unit norm is normalised with a warning
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,8 @@ class WaypointFile:
     interpolation: str = "slerp"
     easing: str = "minimum-jerk"
     arm_line: int | None = None
+    clearance: float | None = None  # [m] overrides the arm file's; None: the arm file's or the default
+    obstacles: tuple[Obstacle, ...] = ()  # declared here, added to the arm file's
 
     def where(self, waypoint: Waypoint) -> str:
         """`file:line` of a waypoint, for messages."""
@@ -101,6 +104,8 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     easing = top.optional("easing", choice(*EASINGS), default="minimum-jerk")
     listed = top.get("waypoints", required=True)
     items = sequence(listed, problems, at_least=1, what="waypoint") if listed is not None else []
+    clearance = read_clearance(top.get("clearance", required=False), problems)
+    obstacles = read_obstacles(top.get("obstacles", required=False), unit, problems)
     top.finish()
     waypoints = [_waypoint(i, node, unit, problems) for i, node in enumerate(items)]
     _check_times(waypoints, problems)
@@ -108,7 +113,8 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     if arm is not None and _looks_like_path(arm):
         arm = str((path.parent / arm).resolve())
     return WaypointFile(path=path, arm=arm, waypoints=tuple(waypoints), interpolation=interpolation,
-                        easing=easing, arm_line=arm_node.line if arm_node is not None else None)
+                        easing=easing, arm_line=arm_node.line if arm_node is not None else None,
+                        clearance=clearance, obstacles=obstacles)
 
 
 def _looks_like_path(arm: str) -> bool:
@@ -158,80 +164,28 @@ def _waypoint(index: int, node: Node, unit: float, problems: Problems) -> Waypoi
                     hold=0.0 if hold is INVALID else hold, easing=None if easing is INVALID else easing)
 
 
-_FORMS = ("quat", "euler", "axis_angle", "rotvec", "azimuth", "angle")
-
-
 def _group_target(node: Node, unit: float, problems: Problems):
     spec = Mapping.of(node, problems)
     if spec is None:
         return INVALID
-    present = [key for key in _FORMS + ("elevation", "roll") if spec.get(key, required=False) is not None]
-    forms = [key for key in present if key in _FORMS]
-    if "azimuth" not in forms and {"elevation", "roll"} & set(present):
-        forms.append("azimuth")
+    forms = forms_present(spec, extra=("angle",))
     frame = spec.optional("frame", choice(*FRAMES), default="local")
     spec.get("seq", required=False)  # read by the euler form; asked here so finish() knows it
     if len(forms) != 1:
         spec.finish()
         got = ", ".join(forms) if forms else "none"
-        return problems.add(node, f"expected exactly one of quat, euler (with seq), axis_angle, rotvec, "
-                                  f"azimuth/elevation/roll, angle; got {got}")
-    form = forms[0]
+        return problems.add(node, f"expected exactly one of {describe_forms(('angle',))}; got {got}")
     angle = None
-    if form == "quat":
-        q = spec.required("quat", numbers(4))
-        q = INVALID if q is INVALID else _unit_quaternion(np.array(q), spec.get("quat", required=False),
-                                                          problems)
-    elif form == "euler":
-        angles = spec.required("euler", numbers(3))
-        seq = spec.required("seq", checked(text, _euler_sequence))
-        q = INVALID if INVALID in (angles, seq) else rotation.from_euler(np.array(angles) * unit, seq)
-    elif form == "axis_angle":
-        q = _axis_angle(spec.get("axis_angle", required=False), unit, problems)
-    elif form == "rotvec":  # always radians
-        rv = spec.required("rotvec", numbers(3))
-        q = INVALID if rv is INVALID else rotation.from_rotvec(np.array(rv))
-    elif form == "azimuth":
-        aer = [spec.optional(key, number, default=0.0) for key in ("azimuth", "elevation", "roll")]
-        q = INVALID if INVALID in aer else rotation.from_euler(np.array(aer) * unit, "azimuth-elevation-roll")
-    else:  # a 1-joint group's angle; the planner checks the group has one joint
+    if forms[0] == "angle":  # a 1-joint group's angle; the planner checks the group has one joint
         angle = spec.required("angle", number)
         q = INVALID if angle is INVALID else rotation.IDENTITY
         angle = None if angle is INVALID else angle * unit
+    else:
+        q = read_form(spec, forms[0], unit, problems)
     spec.finish()
     if q is INVALID or frame is INVALID:
         return INVALID
     return GroupTarget(orientation=q, frame=frame, angle=angle, line=node.line)
-
-
-def _euler_sequence(seq: str) -> None:
-    if seq not in rotation.EULER_SEQUENCES:
-        raise ValueError("expected an Euler sequence such as ZYX (intrinsic) or xyz (extrinsic), or "
-                         f"azimuth-elevation-roll; got {seq!r}")
-
-
-def _unit_quaternion(q: np.ndarray, node: Node, problems: Problems):
-    length = float(np.linalg.norm(q))
-    if not length > 0:
-        return problems.add(node, "expected a non-zero quaternion (w, x, y, z), got [0, 0, 0, 0]")
-    if abs(length - 1.0) > _NORM_TOLERANCE:
-        log.warning("%s:%s: %s: quaternion has norm %.6g; normalised", problems.file, node.line,
-                    node.path, length)
-    return q / length
-
-
-def _axis_angle(node: Node, unit: float, problems: Problems):
-    spec = Mapping.of(node, problems)
-    if spec is None:
-        return INVALID
-    axis = spec.required("axis", numbers(3))
-    angle = spec.required("angle", number)
-    spec.finish()
-    if INVALID in (axis, angle):
-        return INVALID
-    if not np.linalg.norm(axis) > 0:
-        return problems.add(node, "expected a non-zero axis, got [0, 0, 0]", field=f"{node.path}.axis")
-    return rotation.from_axis_angle(np.array(axis), angle * unit)
 
 
 def _tool_target(node: Node, unit: float, problems: Problems):

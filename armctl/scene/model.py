@@ -25,12 +25,18 @@ SCENE_FILE = "scene.xml"
 DEFAULT_TIMESTEP = 0.002  # [s]
 MAX_JOINTS = 31  # one actuator group a joint, and MuJoCo disables actuator groups 0..30
 
-LINK_RADIUS = 0.012  # [m] capsule from a joint to the next one
 BRACKET_MASS = 0.025  # [kg] frame and horn of one link, spread along its capsule
-SERVO_BOX = np.array([0.0285, 0.0465, 0.034])  # [m] XM430 case; scaled by (mass / 0.082)^(1/3)
-SERVO_BOX_MASS = 0.082  # [kg] the mass SERVO_BOX is the size of
-# Links whose joints lie closer than this along the chain overlap by construction: no contacts.
-CONTACT_FREE_REACH = 0.06  # [m]
+# Servo cases (W, H, D) [m], D along the output shaft (the joint axis), H along the case's
+# long side, by model series: the e-manual's dimension drawings (XL330 20 x 34 x 26 mm; XL430,
+# XC430, XM430, XH430 28.5 x 46.5 x 34 mm; XM540 33.5 x 58.5 x 44 mm).
+SERVO_CASES = {"XL330": (0.020, 0.034, 0.026), "XL430": (0.0285, 0.0465, 0.034),
+               "XC430": (0.0285, 0.0465, 0.034), "XM430": (0.0285, 0.0465, 0.034),
+               "XH430": (0.0285, 0.0465, 0.034), "XM540": (0.0335, 0.0585, 0.044)}
+# A model of another series: the XM430 case scaled by (mass / 0.082 kg)^(1/3).
+DEFAULT_CASE, DEFAULT_CASE_MASS = SERVO_CASES["XM430"], 0.082
+# The output shaft sits this fraction of H from the case's end; the case reaches back along
+# the link that carries it (X-series horns sit near one end of the long side).
+HORN_FROM_END = 0.25
 
 ARM_RGBA = (0.85, 0.55, 0.15, 1.0)
 SERVO_RGBA = (0.12, 0.12, 0.12, 1.0)
@@ -50,9 +56,42 @@ def _scene_path() -> Path:
     return scene
 
 
-def _servo_box_size(mass: float) -> np.ndarray:
-    """Half sizes [m] of a box standing for a servo of `mass` [kg]."""
-    return SERVO_BOX / 2 * (mass / SERVO_BOX_MASS) ** (1 / 3)
+def servo_case(model: str, mass: float) -> np.ndarray:
+    """(W, H, D) [m] of the case of servo `model` (e.g. "XM430-W350") of `mass` [kg]."""
+    series = model.partition("-")[0]
+    if series in SERVO_CASES:
+        return np.array(SERVO_CASES[series])
+    return np.array(DEFAULT_CASE) * (mass / DEFAULT_CASE_MASS) ** (1 / 3)
+
+
+class CasePose(NamedTuple):
+    """Where a servo case sits in the link that carries it."""
+
+    half_size: np.ndarray  # (3,) [m] along the case's W, H, D
+    pos: np.ndarray  # (3,) [m] centre, in the carrying link's frame
+    quat: np.ndarray  # (4,) w x y z, case axes (W, H, D) to the link frame
+
+
+def case_pose(size: np.ndarray, joint_pos: np.ndarray, axis: np.ndarray, incoming: np.ndarray) -> CasePose:
+    """The case of the servo driving a joint at `joint_pos` about `axis`, reached along `incoming`
+    (the link from the previous joint) [m, link frame]: D along the axis; H along the incoming
+    link (its part across the axis), the shaft HORN_FROM_END of H from the case's far end; a
+    joint whose incoming link runs along its axis (a roll) has its case behind the shaft."""
+    axis = axis / np.linalg.norm(axis)
+    across = incoming - np.dot(incoming, axis) * axis
+    if np.linalg.norm(across) > 1e-9 * max(1.0, float(np.linalg.norm(incoming))):
+        height = across / np.linalg.norm(across)
+        pos = joint_pos - height * size[1] * (0.5 - HORN_FROM_END)
+    else:
+        helper = np.array([0.0, 1.0, 0.0]) if abs(axis[0]) > 0.9 else np.array([1.0, 0.0, 0.0])
+        height = np.cross(axis, helper)
+        height /= np.linalg.norm(height)
+        behind = np.sign(np.dot(incoming, axis)) or 1.0
+        pos = joint_pos - behind * axis * size[2] / 2
+    width = np.cross(height, axis)
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([width, height, axis]).ravel())
+    return CasePose(np.asarray(size) / 2, pos, quat)
 
 
 def _arm_geom(body, *, name: str, rgba, mass: float):
@@ -65,22 +104,24 @@ def _arm_geom(body, *, name: str, rgba, mass: float):
     return geom
 
 
-def _add_link_geoms(body, name: str, to_next: np.ndarray, next_servo: ServoDynamics | None):
-    """A capsule from the joint to the next joint (or tool) and the next joint's servo case."""
-    length = float(np.linalg.norm(to_next))
+def _add_case(body, name: str, pose: CasePose, mass: float):
+    case = _arm_geom(body, name=name, rgba=SERVO_RGBA, mass=mass)
+    case.type = mujoco.mjtGeom.mjGEOM_BOX
+    case.size = pose.half_size
+    case.pos = pose.pos
+    case.quat = pose.quat
+    return case
+
+
+def _add_link_geoms(body, name: str, to_next: np.ndarray, radius: float):
+    """The link's capsule of `radius` [m] from its joint to the next joint (or the tool)."""
     geom = _arm_geom(body, name=f"{name}_bracket", rgba=ARM_RGBA, mass=BRACKET_MASS)
-    if length > 2 * LINK_RADIUS:
+    geom.size = [radius, 0, 0]
+    if float(np.linalg.norm(to_next)) > 2 * radius:
         geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
         geom.fromto = np.concatenate([np.zeros(3), to_next])
-        geom.size = [LINK_RADIUS, 0, 0]
     else:
         geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        geom.size = [LINK_RADIUS, 0, 0]
-    if next_servo is not None:
-        case = _arm_geom(body, name=f"{name}_servo", rgba=SERVO_RGBA, mass=next_servo.mass)
-        case.type = mujoco.mjtGeom.mjGEOM_BOX
-        case.size = _servo_box_size(next_servo.mass)
-        case.pos = to_next
 
 
 def _add_joint(body, joint, dynamics: ServoDynamics):
@@ -109,29 +150,36 @@ def _add_actuator(spec: mujoco.MjSpec, index: int, joint, dynamics: ServoDynamic
     actuator.group = index  # its own group, so MujocoBackend can disable it alone
 
 
-def _contact_free_pairs(arm: ArmSpec) -> list[tuple[int, int]]:
-    """Link pairs (i, j), i < j, that never collide: adjacent, in the same joint group (one
-    mechanical assembly, such as a 3-joint shoulder, built not to hit itself within its
-    limits), or with joints closer than the reach."""
-    reach = np.cumsum([0.0] + [float(np.linalg.norm(j.origin)) for j in arm.joints[1:]])
-    n = len(arm.joints)
-    return [(i, j) for i in range(n) for j in range(i + 1, n)
-            if j == i + 1 or arm.joints[i].group == arm.joints[j].group
-            or reach[j] - reach[i] < CONTACT_FREE_REACH]
+def collocated_pairs(arm: ArmSpec) -> list[tuple[int, int]]:
+    """Link pairs (i, j), j > i + 1, that touch in every pose: link i carries the case of joint
+    i + 1, and joints i + 1 .. j form one joint group packed closer along the chain than that
+    case is long (one compact assembly, like armctl-4's shoulder or armctl-6's wrist, whose
+    case sits within millimetres of link j whatever the angles; the group's limits keep it from
+    hitting itself). Neighbours across a joint (j = i + 1) are MuJoCo's parent and child, which
+    never collide."""
+    pairs = []
+    for i in range(len(arm.joints)):
+        for j in range(i + 2, len(arm.joints)):
+            assembly = arm.joints[i + 1:j + 1]
+            if {joint.group for joint in assembly} != {assembly[0].group}:
+                break
+            spread = sum(float(np.linalg.norm(joint.origin)) for joint in assembly[1:])
+            model = assembly[0].servo.model
+            if spread < servo_case(model, servo_dynamics(model).mass)[1]:
+                pairs.append((i, j))
+    return pairs
 
 
 def add_arm(spec: mujoco.MjSpec, arm: ArmSpec) -> None:
-    """Add the arm's links, joints, sites and position actuators to `spec` at the world origin."""
+    """Add the arm's links, servo cases, joints, sites and position actuators to `spec` at the
+    world origin. The base servo's case stands in the world body; every other servo's case is
+    carried by the link before its joint."""
     if len(arm.joints) > MAX_JOINTS:
         raise HardwareError(f"arm {arm.name}: {len(arm.joints)} joints, the simulation takes at most {MAX_JOINTS}")
     dynamics = [servo_dynamics(joint.servo.model) for joint in arm.joints]
-    first = dynamics[0]
-    base_case = _arm_geom(spec.worldbody, name="base_servo", rgba=SERVO_RGBA, mass=first.mass)
-    base_case.type = mujoco.mjtGeom.mjGEOM_BOX
-    base_case.size = _servo_box_size(first.mass)
-    base_case.pos = arm.joints[0].origin
-    base_case.contype = base_case.conaffinity = 0
-    parent = spec.worldbody
+    parent, incoming = spec.worldbody, np.asarray(arm.joints[0].origin, float)
+    _add_case(parent, "base_servo", case_pose(servo_case(arm.joints[0].servo.model, dynamics[0].mass),
+                                              incoming, np.asarray(arm.joints[0].axis), incoming), dynamics[0].mass)
     for index, joint in enumerate(arm.joints):
         body = parent.add_body()
         body.name = link_name(joint.name)
@@ -140,16 +188,21 @@ def add_arm(spec: mujoco.MjSpec, arm: ArmSpec) -> None:
         site = body.add_site()
         site.name = joint.name
         last = index + 1 == len(arm.joints)
-        to_next = arm.tool if last else arm.joints[index + 1].origin
-        _add_link_geoms(body, joint.name, np.asarray(to_next, float), None if last else dynamics[index + 1])
+        to_next = np.asarray(arm.tool if last else arm.joints[index + 1].origin, float)
+        _add_link_geoms(body, joint.name, to_next, arm.link_radius)
+        if not last:
+            nxt = arm.joints[index + 1]
+            size = servo_case(nxt.servo.model, dynamics[index + 1].mass)
+            _add_case(body, f"{joint.name}_servo", case_pose(size, to_next, np.asarray(nxt.axis), to_next),
+                      dynamics[index + 1].mass)
         _add_actuator(spec, index, joint, dynamics[index])
         parent = body
     tool = parent.add_site()
     tool.name = TOOL_SITE
     tool.pos = arm.tool
     first_link = link_name(arm.joints[0].name)
-    spec.add_exclude(bodyname1="world", bodyname2=first_link)
-    for i, j in _contact_free_pairs(arm):
+    spec.add_exclude(bodyname1="world", bodyname2=first_link)  # the first link turns on the base
+    for i, j in collocated_pairs(arm):
         spec.add_exclude(bodyname1=link_name(arm.joints[i].name), bodyname2=link_name(arm.joints[j].name))
 
 

@@ -1,0 +1,175 @@
+"""Collision checking of joint configurations on the arm's own MuJoCo model.
+
+`CollisionChecker` compiles a copy of the model that `scene.model` generates from the arm file
+(so the checked geometry is the simulated one), adds the declared obstacles as static geoms,
+and gives every geom a margin of `clearance`; it owns its `MjData`, so a simulation's contacts
+are untouched. For each configuration it runs MuJoCo's kinematics and collision detection and
+reports every pair of parts closer than the clearance: the arm against the table (the floor
+plane), against itself (pairs excluded only by `model.collocated_pairs` and MuJoCo's
+parent/child rule) and against the obstacles.
+
+Parts are named for people: the link after a group's last joint is "upper_arm" (shoulder),
+"forearm" (elbow) or "hand" (wrist); other links keep their body name; the base servo is
+"base", the floor "table", an obstacle its `name`. Distances [m], signed: negative = overlap.
+Angles [rad], in the arm's chain order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from armctl.config.arm import ArmSpec
+from armctl.config.obstacles import DEFAULT_CLEARANCE, TABLE, Obstacle
+from armctl.errors import ShapeError
+from armctl.scene.model import arm_spec, joint_qpos_indices, link_name
+
+PART_NAMES = {"shoulder": "upper_arm", "elbow": "forearm", "wrist": "hand"}  # a group's last link
+BASE = "base"
+FLOOR_GEOM, BASE_GEOM = "floor", "base_servo"
+OBSTACLE_RGBA = (0.35, 0.55, 0.85, 0.6)
+
+
+class Contact(NamedTuple):
+    """Two parts closer than the clearance; `distance` [m] is signed (negative: they overlap)."""
+
+    first: str
+    second: str
+    distance: float
+
+    @property
+    def bodies(self) -> str:
+        return f"{self.first} and {self.second}"
+
+
+class Collision(NamedTuple):
+    """The first configuration of a sequence that comes within the clearance, and its worst pair."""
+
+    index: int  # into the configurations checked
+    contact: Contact
+
+
+def part_names(arm: ArmSpec) -> dict[str, str]:
+    """Body name of each link -> the part name messages use."""
+    names = {link_name(j.name): link_name(j.name) for j in arm.joints}
+    for index, joint in enumerate(arm.joints):
+        last_of_group = index + 1 == len(arm.joints) or arm.joints[index + 1].group != joint.group
+        if last_of_group and joint.group in PART_NAMES:
+            names[link_name(joint.name)] = PART_NAMES[joint.group]
+    return names
+
+
+def _add_obstacle(body, obstacle: Obstacle) -> None:
+    geom = body.add_geom()
+    geom.name = f"obstacle:{obstacle.name}"
+    geom.pos = obstacle.center
+    geom.rgba = OBSTACLE_RGBA
+    if obstacle.shape == "sphere":
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [obstacle.size[0], 0, 0]
+    elif obstacle.shape == "cylinder":
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = [obstacle.size[0], obstacle.size[1] / 2, 0]
+    else:
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = np.asarray(obstacle.size) / 2
+        geom.quat = obstacle.orientation
+
+
+def checking_model(arm: ArmSpec, obstacles: Iterable[Obstacle] = (), clearance: float = DEFAULT_CLEARANCE
+                   ) -> mujoco.MjModel:
+    """The arm's scene model plus `obstacles` (a static body), every geom's margin `clearance` [m]."""
+    spec = arm_spec(arm)
+    obstacles = tuple(obstacles)
+    if obstacles:
+        holder = spec.worldbody.add_body()
+        holder.name = "obstacles"
+        for obstacle in obstacles:
+            _add_obstacle(holder, obstacle)
+    for geom in spec.geoms:  # in the spec: MuJoCo sizes its bounding volumes by the margin at compile
+        geom.margin, geom.gap = clearance, 0.0
+    return spec.compile()
+
+
+class CollisionChecker:
+    """Checks configurations (n,) or sequences (m, n) [rad] for parts within `clearance` [m]."""
+
+    def __init__(self, arm: ArmSpec, obstacles: Iterable[Obstacle] = (), clearance: float | None = None):
+        self.arm = arm
+        self.obstacles = tuple(obstacles)
+        self.clearance = DEFAULT_CLEARANCE if clearance is None else float(clearance)
+        self.model = checking_model(arm, self.obstacles, self.clearance)
+        self.data = mujoco.MjData(self.model)
+        self._qpos = joint_qpos_indices(self.model, arm)
+        links = part_names(arm)
+        named = {FLOOR_GEOM: TABLE, BASE_GEOM: BASE}
+        named.update({f"obstacle:{o.name}": o.name for o in self.obstacles})
+        self._part = []
+        for g in range(self.model.ngeom):
+            geom_name = self.model.geom(g).name
+            body_name = self.model.body(self.model.geom_bodyid[g]).name
+            self._part.append(named.get(geom_name) or links.get(body_name) or geom_name or body_name)
+
+    def _check_shape(self, angles: np.ndarray) -> None:
+        if angles.shape[-1] != len(self.arm.joints):
+            raise ShapeError(f"angles: expected shape (..., {len(self.arm.joints)}) for arm {self.arm.name}, "
+                             f"got {angles.shape}")
+
+    def _detect(self, q: np.ndarray) -> int:
+        """Kinematics and collision detection at q (n,); the number of contacts found."""
+        self.data.qpos[self._qpos] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        return self.data.ncon
+
+    def _contacts(self) -> list[Contact]:
+        found: dict[tuple[str, str], float] = {}
+        for c in self.data.contact[:self.data.ncon]:
+            if not c.dist < self.clearance:  # a second point of a pair (capsule ends) may lie beyond
+                continue
+            pair = tuple(sorted((self._part[c.geom1], self._part[c.geom2]), key=self._order))
+            found[pair] = min(found.get(pair, np.inf), float(c.dist))
+        return sorted((Contact(a, b, d) for (a, b), d in found.items()), key=lambda c: c.distance)
+
+    @staticmethod
+    def _order(part: str) -> tuple[int, str]:
+        """Moving parts first, then the table and the base: "forearm and table"."""
+        return (part in (TABLE, BASE), part)
+
+    def contacts(self, angles) -> list[Contact]:
+        """Every pair of parts within the clearance at one configuration (n,) [rad], closest first."""
+        q = np.asarray(angles, dtype=float)
+        self._check_shape(q)
+        if q.ndim != 1:
+            raise ShapeError(f"angles: expected one configuration ({len(self.arm.joints)},), got {q.shape}")
+        self._detect(q)
+        return self._contacts()
+
+    def first_collision(self, angles) -> Collision | None:
+        """The first configuration of `angles` (m, n) [rad] within the clearance, with its closest
+        pair; None when all are clear. Cost: one detection per sample, none for a sample equal to
+        the one before (a stationary hold costs one)."""
+        q = np.asarray(angles, dtype=float)
+        self._check_shape(q)
+        if q.ndim != 2:
+            raise ShapeError(f"angles: expected a sequence of configurations (m, {len(self.arm.joints)}), "
+                             f"got {q.shape}")
+        moved = np.ones(len(q), dtype=bool)
+        moved[1:] = np.any(q[1:] != q[:-1], axis=1)
+        for index in np.flatnonzero(moved):
+            if self._detect(q[index]):
+                contacts = self._contacts()
+                if contacts:
+                    return Collision(int(index), contacts[0])
+        return None
+
+
+def describe(contact: Contact, clearance: float) -> str:
+    """ "forearm and table overlap by 12.3 mm" / "come within 3.2 mm (clearance 5.0 mm)"."""
+    if contact.distance < 0:
+        return f"{contact.bodies} overlap by {-contact.distance * 1e3:.1f} mm (clearance {clearance * 1e3:.1f} mm)"
+    return (f"{contact.bodies} come within {contact.distance * 1e3:.1f} mm, inside the clearance "
+            f"{clearance * 1e3:.1f} mm")
