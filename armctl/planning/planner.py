@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,14 +27,21 @@ from armctl.trajectory.angle_path import AnglePath
 from armctl.config.waypoints import Waypoint, WaypointFile
 from armctl.errors import PlanningError, UnreachableError
 from armctl.kinematics.arm import Arm
+from armctl.kinematics.position_ik import position_layout
 from armctl.trajectory.timing import scale
 from armctl.trajectory.paths import DirectionPath, OrientationPath
+
+if TYPE_CHECKING:
+    from armctl.scene.collisions import CollisionChecker
 
 log = logging.getLogger(__name__)
 
 _MAX_STRETCH = 3.0  # a segment grows at most this much per round of the speed check
 _CHECK_SAMPLES = 101  # fewest samples per segment in the post-IK check
 _JUMP = math.radians(30.0)  # [rad] a joint step this large between two check samples is a jump
+# The free parameter's offsets tried, nearest first, when the default pose of a tool target
+# collides: every 10° round the circle (the elbow's swivel, or a planar arm's tool pitch).
+_ALTERNATIVES = tuple(math.radians(sign * a) for a in range(10, 181, 10) for sign in (1, -1))[:-1]
 
 
 @dataclass(frozen=True)
@@ -141,18 +149,12 @@ def _fail(problems: list[str], where: str, waypoint: Waypoint, message: str) -> 
 
 
 def _resolve(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOptions,
-             where: str, problems: list[str]) -> np.ndarray:
-    """Joint angles (n,) [rad] that reach `waypoint` starting from `previous`."""
+             where: str, problems: list[str], checker: CollisionChecker) -> np.ndarray:
+    """Joint angles (n,) [rad] that reach `waypoint` starting from `previous`, clear of collisions."""
     angles = previous.copy()
     try:
         if waypoint.tool is not None:
-            tool = waypoint.tool
-            # swivel 0 (elbow in the vertical plane through the target) unless the file says:
-            # predictable poses, rather than whatever swivel the previous pose happened to have
-            kwargs = {"swivel": 0.0 if tool.swivel is None else tool.swivel, "elbow": tool.elbow}
-            if tool.tool_pitch is not None:
-                kwargs["tool_pitch"] = tool.tool_pitch
-            angles = arm.ik_position(tool.position, previous=previous, **kwargs)
+            return _resolve_tool(waypoint, arm, previous, where, problems, checker)
         for name, target in waypoint.groups.items():
             group = arm.groups.get(name)
             if group is None:
@@ -180,7 +182,50 @@ def _resolve(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOp
         _fail(problems, where, waypoint, f"tool target unreachable: {e}")
     except PlanningError as e:  # JointLimitError and layouts IK cannot solve
         _fail(problems, where, waypoint, str(e))
+    else:
+        contacts = checker.contacts(angles)
+        if contacts:
+            _fail(problems, where, waypoint, f"this pose collides: {checker.describe(contacts[0])}")
     return angles
+
+
+def _resolve_tool(waypoint: Waypoint, arm: Arm, previous: np.ndarray, where: str, problems: list[str],
+                  checker: CollisionChecker) -> np.ndarray:
+    """Position IK of a tool target; where its free parameter (the swivel of a spherical arm, the
+    tool pitch of a planar one) is left to armctl and the default pose collides, the nearest
+    alternative of `_ALTERNATIVES` that is clear wins. UnreachableError/PlanningError propagate."""
+    tool = waypoint.tool
+    spherical = position_layout(arm).kind == "spherical"
+    # swivel 0 (elbow in the vertical plane through the target) unless the file says:
+    # predictable poses, rather than whatever swivel the previous pose happened to have
+    kwargs = {"swivel": 0.0 if tool.swivel is None else tool.swivel, "elbow": tool.elbow}
+    if tool.tool_pitch is not None:
+        kwargs["tool_pitch"] = tool.tool_pitch
+    angles = arm.ik_position(tool.position, previous=previous, **kwargs)
+    first = checker.contacts(angles)
+    if not first:
+        return angles
+    free = "swivel" if spherical and tool.swivel is None else \
+        "tool_pitch" if not spherical and tool.tool_pitch is None else None
+    if free is not None:
+        start = kwargs["swivel"] if spherical else _tool_pitch(arm, angles)
+        for step in _ALTERNATIVES:
+            try:
+                candidate = arm.ik_position(tool.position, previous=previous, **{**kwargs, free: start + step})
+            except PlanningError:  # out of the limits or of reach at this value: try the next
+                continue
+            if not checker.contacts(candidate):
+                log.info("%s: %s: %s %+.0f° keeps the arm clear", where, waypoint.label, free, math.degrees(step))
+                return candidate
+    tried = (f"; no {'swivel' if spherical else 'tool pitch'} within ±180° keeps the arm clear" if free
+             else f"; leave out {'swivel' if spherical else 'tool_pitch'} to let armctl search for a clear pose")
+    _fail(problems, where, waypoint, f"this pose collides: {checker.describe(first[0])}{tried}")
+    return angles
+
+
+def _tool_pitch(arm: Arm, angles: np.ndarray) -> float:
+    """A planar arm's tool pitch [rad]: the sum of its pitch joints' angles (all but the waist)."""
+    return float(np.sum(angles[1:]))
 
 
 # --- timing ---------------------------------------------------------------------------
@@ -212,13 +257,17 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
     start: (n,) joint angles [rad] the arm is at; when it differs from the first waypoint a
     lead-in segment timed from the limits comes first. Default: the first waypoint itself.
     """
+    obstacles, clearance = arm.spec.obstacles, arm.spec.clearance
     if isinstance(waypoints, WaypointFile):
         where = str(waypoints.path)
         interpolation = interpolation or waypoints.interpolation
         easing = easing or waypoints.easing
         items = list(waypoints.waypoints)
+        obstacles = obstacles + waypoints.obstacles
+        clearance = waypoints.clearance if waypoints.clearance is not None else clearance
     else:
         where, items = "waypoints", list(waypoints)
+    checker = collision_checker(arm, obstacles, clearance)
     interpolation, easing = interpolation or "slerp", easing or "minimum-jerk"
     if not items:
         raise PlanningError(f"{where}: no waypoints")
@@ -230,7 +279,7 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
     previous = np.zeros(len(arm.joints)) if start is None else np.asarray(start, dtype=float)
     targets = []
     for wp in items:
-        previous = _resolve(wp, arm, previous, options, located(wp), problems)
+        previous = _resolve(wp, arm, previous, options, located(wp), problems, checker)
         targets.append(previous)
     if problems:
         raise PlanningError("\n".join(problems))
@@ -244,10 +293,26 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
         if problems:
             raise PlanningError("\n".join(problems))
         if not stretched:
+            _check_collisions(result, checker, located, problems)
+            if problems:
+                raise PlanningError("\n".join(problems))
             return result
         keyframes = stretched
     raise PlanningError(f"{where}: the velocity limits could not be met after "
                         f"{options.stretch_rounds} rounds of stretching auto-timed segments")
+
+
+def collision_checker(arm: Arm, obstacles=(), clearance: float | None = None) -> CollisionChecker:
+    """The checker of `arm` with `obstacles` (config.obstacles.Obstacle) and `clearance` [m];
+    one per arm file, obstacle list and clearance in a process (compiling the model costs ms)."""
+    return _checker(arm.spec, tuple(obstacles), clearance)
+
+
+@lru_cache(maxsize=8)
+def _checker(spec, obstacles: tuple, clearance: float | None) -> CollisionChecker:
+    from armctl.scene.collisions import CollisionChecker  # MuJoCo loads when a plan is made, not on import
+
+    return CollisionChecker(spec, obstacles, clearance)
 
 
 def _timed_keyframes(items, targets, arm: Arm, start, easing: str, options: PlanOptions, located,
@@ -322,12 +387,10 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
         np.linspace(a, b, max(_CHECK_SAMPLES, int(math.ceil((b - a) * options.check_rate)) + 1))
         for a, b in zip(times[:-1], times[1:])]))
     angles = result.joint_angles(t)
-    segment = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)  # arriving keyframe
+    segment = _arriving(times, t)
 
     def name_segment(k: int) -> str:
-        """`file:line: segment a → b` for the segment arriving at keyframe k."""
-        wp = frames[k].waypoint
-        return f"{located(wp) if wp else 'plan'}: segment {frames[k - 1].label} → {frames[k].label}"
+        return _segment_name(frames, k, located)
 
     outside = (angles < arm.lower - 1e-9) | (angles > arm.upper + 1e-9)
     if np.any(outside):
@@ -381,3 +444,30 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
              int(np.sum(stretch > 1.0)))
     return [Keyframe(k.name, float(nt), k.angles, k.timed_by, k.easing, k.waypoint)
             for k, nt in zip(frames, new_times)]
+
+
+def _arriving(times: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Index of the keyframe each time t arrives at (its segment), 1 .. len(times) - 1."""
+    return np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
+
+
+def _segment_name(frames: list[Keyframe], k: int, located) -> str:
+    """`file:line: segment a → b` for the segment arriving at keyframe k."""
+    wp = frames[k].waypoint
+    return f"{located(wp) if wp else 'plan'}: segment {frames[k - 1].label} → {frames[k].label}"
+
+
+def _check_collisions(result: Plan, checker: CollisionChecker, located, problems: list[str]) -> None:
+    """Check the plan's samples segment by segment (the lead-in from the start pose, the file's
+    segments, holds: a hold where nothing moves costs one check); record the first collision of
+    each segment that has one."""
+    frames, t = result.keyframes, result.check_times
+    times = np.array([k.time for k in frames])
+    bounds = np.searchsorted(_arriving(times, t), np.arange(1, len(frames) + 1))
+    for k in range(1, len(frames)):
+        rows = slice(bounds[k - 1], bounds[k])
+        found = checker.first_collision(result.check_angles[rows])
+        if found is not None:
+            problems.append(f"{_segment_name(frames, k, located)}: at t = {t[rows][found.index]:.2f} s "
+                            f"{checker.describe(found.contact)}; add a waypoint that steers "
+                            "around it")

@@ -167,9 +167,10 @@ class CollisionChecker:
         return None
 
 
-def describe(contact: Contact, clearance: float) -> str:
-    """ "forearm and table overlap by 12.3 mm" / "come within 3.2 mm (clearance 5.0 mm)"."""
-    if contact.distance < 0:
-        return f"{contact.bodies} overlap by {-contact.distance * 1e3:.1f} mm (clearance {clearance * 1e3:.1f} mm)"
-    return (f"{contact.bodies} come within {contact.distance * 1e3:.1f} mm, inside the clearance "
-            f"{clearance * 1e3:.1f} mm")
+    def describe(self, contact: Contact) -> str:
+        """ "forearm and table overlap by 12.3 mm (clearance 5.0 mm)" or "... come within 3.2 mm,
+        inside the clearance 5.0 mm"."""
+        clearance = self.clearance * 1e3
+        if contact.distance < 0:
+            return f"{contact.bodies} overlap by {-contact.distance * 1e3:.1f} mm (clearance {clearance:.1f} mm)"
+        return f"{contact.bodies} come within {contact.distance * 1e3:.1f} mm, inside the clearance {clearance:.1f} mm"

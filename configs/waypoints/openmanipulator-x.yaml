@@ -14,15 +14,15 @@ waypoints:
     duration: 1.5
     shoulder: {euler: [0, 20, 0], seq: ZYX}      # yaw 0, pitch 20: lean forward
     elbow: {angle: 30}
-    wrist: {angle: -10}
+    wrist: {angle: -30}                          # the gripper 20° below level, 5 cm above the table
   - name: turn left
     shoulder: {euler: [60, 20, 0], seq: ZYX}     # yaw 60: turn the waist, lean forward
     elbow: {angle: 10}
-    wrist: {angle: 50}
+    wrist: {angle: 20}                           # gripper 50° down, 3 cm above the table
   - name: face front
     shoulder: {euler: [0, 20, 0], seq: ZYX}
     elbow: {angle: 10}
-    wrist: {angle: 50}
+    wrist: {angle: 20}
   - name: reach
     tool: {position: [0.26, 0.0, 0.06], tool_pitch: 50}   # in front, gripper pitched down 50°
     hold: 0.5

@@ -68,7 +68,7 @@ def test_a_smooth_curve_that_overshoots_a_limit_is_refused():
 def test_group_targets_are_reached_exactly_in_their_frames(tmp_path):
     body = """\
   - shoulder: {euler: [10, 20, 30], seq: ZYX}
-    elbow: {angle: 40}
+    elbow: {angle: -40}                          # up: the forearm clears the table
   - shoulder: {azimuth: -30, elevation: 15, roll: 5}
     elbow: {axis_angle: {axis: [0, 1, 0], angle: -50}}
   - shoulder: {euler: [90, 0, 0], seq: ZYX}
@@ -81,7 +81,7 @@ def test_group_targets_are_reached_exactly_in_their_frames(tmp_path):
     assert same_rotation_error(local["shoulder"][0], expected) < 1e-12
     expected = from_scipy(to_scipy([1, 0, 0, 0]).from_euler("ZXY", [-30, 15, 5], degrees=True))
     assert same_rotation_error(local["shoulder"][1], expected) < 1e-12
-    assert result.keyframes[0].angles[3] == pytest.approx(math.radians(40), abs=1e-12)
+    assert result.keyframes[0].angles[3] == pytest.approx(math.radians(-40), abs=1e-12)
     assert result.keyframes[1].angles[3] == pytest.approx(math.radians(-50), abs=1e-12)
     # frame: world — yaw 90° then pitch 30° of the forearm in the world: the elbow's own 30°
     world = arm.group_orientations(result.keyframes[2].angles[None], frame="world")["elbow"][0]
@@ -126,7 +126,8 @@ def test_a_two_joint_shoulder_moves_its_pointing_on_the_great_arc(tmp_path):
 
 def test_a_one_joint_group_moves_its_angle_more_than_half_a_turn(tmp_path):
     body = """\
-  - elbow: {angle: -140}
+  - shoulder: {euler: [0, -30, 0], seq: ZYX}   # the upper arm raised: the forearm clears the table
+    elbow: {angle: -140}
   - duration: 3
     elbow: {angle: 140}
     easing: linear
