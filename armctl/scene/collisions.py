@@ -107,6 +107,7 @@ class CollisionChecker:
         links = part_names(arm)
         named = {FLOOR_GEOM: TABLE, BASE_GEOM: BASE}
         named.update({f"obstacle:{o.name}": o.name for o in self.obstacles})
+        self._fixed = set(named.values())  # named after the moving part: "forearm and table"
         self._part = []
         for g in range(self.model.ngeom):
             geom_name = self.model.geom(g).name
@@ -130,14 +131,9 @@ class CollisionChecker:
         for c in self.data.contact[:self.data.ncon]:
             if not c.dist < self.clearance:  # a second point of a pair (capsule ends) may lie beyond
                 continue
-            pair = tuple(sorted((self._part[c.geom1], self._part[c.geom2]), key=self._order))
+            pair = tuple(sorted((self._part[c.geom1], self._part[c.geom2]), key=lambda p: (p in self._fixed, p)))
             found[pair] = min(found.get(pair, np.inf), float(c.dist))
         return sorted((Contact(a, b, d) for (a, b), d in found.items()), key=lambda c: c.distance)
-
-    @staticmethod
-    def _order(part: str) -> tuple[int, str]:
-        """Moving parts first, then the table and the base: "forearm and table"."""
-        return (part in (TABLE, BASE), part)
 
     def contacts(self, angles) -> list[Contact]:
         """Every pair of parts within the clearance at one configuration (n,) [rad], closest first."""
