@@ -88,7 +88,7 @@ def _obstacle(index: int, node: Node, unit: float, problems: Problems):
         if turned is not None:
             orientation = read_orientation(turned, unit, problems)
     spec.finish()
-    if INVALID in (name, center, orientation) or (size is INVALID or INVALID in size):
+    if any(value is INVALID for value in (name, center, orientation, size)) or INVALID in size:
         return INVALID
     return Obstacle(name=name, shape=shape, center=tuple(float(c) for c in center),
                     size=tuple(float(v) for v in size),
@@ -107,4 +107,4 @@ def _positive(value: float) -> None:
 
 def _all_positive(values) -> None:
     if not all(v > 0 for v in values):
-        raise ValueError(f"expected 3 edge lengths > 0 [m], got {list(values)}")
+        raise ValueError(f"expected 3 edge lengths > 0 [m], got [{', '.join(f'{v:g}' for v in values)}]")
