@@ -183,7 +183,7 @@ def _resolve(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOp
     except PlanningError as e:  # JointLimitError and layouts IK cannot solve
         _fail(problems, where, waypoint, str(e))
     else:
-        contacts = checker.contacts(angles)
+        contacts = checker.contacts(angles) if waypoint.groups else []  # a hold alone: checked before
         if contacts:
             _fail(problems, where, waypoint, f"this pose collides: {checker.describe(contacts[0])}")
     return angles
@@ -460,13 +460,15 @@ def _segment_name(frames: list[Keyframe], k: int, located) -> str:
 def _check_collisions(result: Plan, checker: CollisionChecker, located, problems: list[str]) -> None:
     """Check the plan's samples segment by segment (the lead-in from the start pose, the file's
     segments, holds: a hold where nothing moves costs one check); record the first collision of
-    each segment that has one."""
+    each segment that has one. A lead-in may leave contacts the start pose is in, never deepen them."""
     frames, t = result.keyframes, result.check_times
     times = np.array([k.time for k in frames])
     bounds = np.searchsorted(_arriving(times, t), np.arange(1, len(frames) + 1))
     for k in range(1, len(frames)):
         rows = slice(bounds[k - 1], bounds[k])
-        found = checker.first_collision(result.check_angles[rows])
+        # the move from where the arm is may begin in contact (resting on the table): out, not deeper
+        tolerated = checker.contacts(frames[0].angles) if frames[k - 1].timed_by == "start" else ()
+        found = checker.first_collision(result.check_angles[rows], tolerated)
         if found is not None:
             problems.append(f"{_segment_name(frames, k, located)}: at t = {t[rows][found.index]:.2f} s "
                             f"{checker.describe(found.contact)}; add a waypoint that steers "

@@ -31,6 +31,7 @@ PART_NAMES = {"shoulder": "upper_arm", "elbow": "forearm", "wrist": "hand"}  # a
 BASE = "base"
 FLOOR_GEOM, BASE_GEOM = "floor", "base_servo"
 OBSTACLE_RGBA = (0.35, 0.55, 0.85, 0.6)
+TOLERATED_SLACK = 1e-4  # [m] how much closer a tolerated contact may come (sampling, solver noise)
 
 
 class Contact(NamedTuple):
@@ -144,24 +145,30 @@ class CollisionChecker:
         self._detect(q)
         return self._contacts()
 
-    def first_collision(self, angles) -> Collision | None:
+    def first_collision(self, angles, tolerated: Iterable[Contact] = ()) -> Collision | None:
         """The first configuration of `angles` (m, n) [rad] within the clearance, with its closest
-        pair; None when all are clear. Cost: one detection per sample, none for a sample equal to
-        the one before (a stationary hold costs one)."""
+        pair; None when all are clear. `tolerated`: contacts the sequence starts in (an arm resting
+        on the table), allowed until the pair first clears, as long as it gets no closer (0.1 mm).
+        Cost: one detection per sample, none for a sample equal to the one before (a stationary
+        hold costs one)."""
         q = np.asarray(angles, dtype=float)
         self._check_shape(q)
         if q.ndim != 2:
             raise ShapeError(f"angles: expected a sequence of configurations (m, {len(self.arm.joints)}), "
                              f"got {q.shape}")
+        allowed = {(c.first, c.second): c.distance - TOLERATED_SLACK for c in tolerated}
         moved = np.ones(len(q), dtype=bool)
         moved[1:] = np.any(q[1:] != q[:-1], axis=1)
         for index in np.flatnonzero(moved):
-            if self._detect(q[index]):
-                contacts = self._contacts()
-                if contacts:
-                    return Collision(int(index), contacts[0])
+            if not self._detect(q[index]) and not allowed:
+                continue
+            contacts = self._contacts()
+            pairs = {(c.first, c.second) for c in contacts}
+            allowed = {pair: d for pair, d in allowed.items() if pair in pairs}  # cleared once: checked
+            bad = [c for c in contacts if c.distance < allowed.get((c.first, c.second), np.inf)]
+            if bad:
+                return Collision(int(index), bad[0])
         return None
-
 
     def describe(self, contact: Contact) -> str:
         """ "forearm and table overlap by 12.3 mm (clearance 5.0 mm)" or "... come within 3.2 mm,

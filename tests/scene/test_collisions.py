@@ -155,3 +155,16 @@ def test_link_radius_sizes_the_capsules(tmp_path):
     model = build_model(load_arm(path))
     capsules = model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
     assert np.all(model.geom_size[capsules, 0] == 0.02)
+
+
+def test_a_tolerated_starting_contact_may_clear_but_not_deepen():
+    checker = CollisionChecker(ARM4)
+    resting, deeper, clear = pitched_down_to(-0.0002), pitched_down_to(-0.003), np.zeros(4)
+    start = checker.contacts(resting)
+    leaving = np.stack([resting, (resting + clear) / 2, clear])
+    assert checker.first_collision(leaving) == (0, start[0])
+    assert checker.first_collision(leaving, start) is None
+    found = checker.first_collision(np.stack([resting, deeper]), start)
+    assert found.index == 1 and found.contact.distance == pytest.approx(-0.003, abs=1e-6)
+    # once cleared, the pair is checked again
+    assert checker.first_collision(np.stack([resting, clear, resting]), start).index == 2
