@@ -9,6 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from armctl.config.obstacles import Obstacle
 from armctl.config.waypoints import load_waypoints
@@ -89,3 +91,44 @@ def test_a_tool_target_swivels_its_elbow_around_an_obstacle(tmp_path):
     message = refusal(tmp_path, body, head=boxed)
     assert "forearm and crate overlap by" in message
     assert message.endswith("no swivel within ±180° keeps the arm clear")
+
+
+class Watched:
+    """A MujocoBackend recording the simulation's own contacts after every step it takes."""
+
+    def __new__(cls, spec):
+        from armctl.hardware.mujoco.backend import MujocoBackend
+
+        class Watching(MujocoBackend):
+            deepest = np.inf  # [m] the most negative contact distance MuJoCo found
+
+            def _wait_until(self, t):
+                super()._wait_until(t)
+                data = self.data
+                for contact in data.contact[:data.ncon]:
+                    Watching.deepest = min(Watching.deepest, float(contact.dist))
+
+        return Watching(spec)
+
+
+ANGLE = st.integers(-12, 12).map(lambda k: 10 * k)  # [deg]
+
+
+@settings(max_examples=12, suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(st.lists(st.tuples(ANGLE, st.integers(-9, 6).map(lambda k: 10 * k), st.integers(-6, 6).map(lambda k: 10 * k),
+                          ANGLE), min_size=1, max_size=3))
+def test_no_accepted_plan_touches_the_table_or_itself_in_simulation(tmp_path_factory, targets):
+    from armctl.control.loop import run
+
+    body = HOME + "".join(f"  - shoulder: {{euler: [{yaw}, {pitch}, {roll}], seq: ZYX}}\n    elbow: {{angle: {e}}}\n"
+                          for yaw, pitch, roll, e in targets) + HOME
+    path = tmp_path_factory.mktemp("random") / "w.yaml"
+    path.write_text(f"arm: armctl-4\nunits: deg\nwaypoints:\n{body}")
+    try:
+        result = plan(load_waypoints(path), ARM4)
+    except PlanningError:
+        assume(False)
+    backend = Watched(ARM4.spec)
+    summary = run(result, ARM4, backend, rate=100.0)
+    assert summary.cycles == summary.planned_cycles
+    assert backend.deepest == np.inf, f"MuJoCo found a contact {backend.deepest * 1e3:.2f} mm deep"
