@@ -120,20 +120,23 @@ class CollisionChecker:
             raise ShapeError(f"angles: expected shape (..., {len(self.arm.joints)}) for arm {self.arm.name}, "
                              f"got {angles.shape}")
 
-    def _detect(self, q: np.ndarray) -> int:
-        """Kinematics and collision detection at q (n,); the number of contacts found."""
+    def _detect(self, q: np.ndarray) -> bool:
+        """Kinematics and collision detection at q (n,); whether any pair is within the clearance
+        (MuJoCo may also return points of a pair beyond its margin, such as a capsule's far end)."""
         self.data.qpos[self._qpos] = q
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
-        return self.data.ncon
+        return self.data.ncon > 0 and bool(np.any(self.data.contact.dist < self.clearance))
 
     def _contacts(self) -> list[Contact]:
+        """The pairs of the last detection within the clearance, one entry per pair, closest first."""
         found: dict[tuple[str, str], float] = {}
-        for c in self.data.contact[:self.data.ncon]:
-            if not c.dist < self.clearance:  # a second point of a pair (capsule ends) may lie beyond
+        contacts = self.data.contact
+        for dist, (g1, g2) in zip(contacts.dist.tolist(), contacts.geom.tolist()):
+            if not dist < self.clearance:
                 continue
-            pair = tuple(sorted((self._part[c.geom1], self._part[c.geom2]), key=lambda p: (p in self._fixed, p)))
-            found[pair] = min(found.get(pair, np.inf), float(c.dist))
+            pair = tuple(sorted((self._part[g1], self._part[g2]), key=lambda p: (p in self._fixed, p)))
+            found[pair] = min(found.get(pair, np.inf), dist)
         return sorted((Contact(a, b, d) for (a, b), d in found.items()), key=lambda c: c.distance)
 
     def contacts(self, angles) -> list[Contact]:
