@@ -1,9 +1,9 @@
 """Waypoints + arm -> a checked, timed plan: the last word before anything moves.
 
-Owns `plan` (IK of every waypoint, timing from the limits, the dense check of limits and
-joint speeds) and its result `Plan`. Imports `armctl.errors`, `armctl.rotation`,
-`armctl.trajectory`, `armctl.config` and `armctl.kinematics`; never hardware or the control
-loop.
+Owns `plan` (IK of every waypoint, timing from the limits, the dense check of limits,
+joint speeds and collisions) and its result `Plan`. Imports `armctl.errors`, `armctl.rotation`,
+`armctl.trajectory`, `armctl.config`, `armctl.kinematics` and `armctl.scene` (the collision
+check, loaded with MuJoCo when a plan is made); never hardware or the control loop.
 """
 
 from armctl.planning.planner import Keyframe, Plan, PlanOptions, plan

@@ -8,7 +8,9 @@ spherical spline), a 2-joint group's pointing direction on S² (geometric slerp)
 1-joint group's angle. Finally the whole path is solved by IK at `check_rate` and
 checked against joint limits and velocity limits: a segment the planner timed itself
 is stretched until it fits, a segment whose time the file fixed is refused, naming
-the segment, the joint and the speed it would need.
+the segment, the joint and the speed it would need. Every waypoint's pose and then every
+check sample is checked for collisions (`armctl.scene.collisions`: the table, the arm
+itself, the obstacles of the arm and waypoint files, within their clearance).
 """
 
 from __future__ import annotations
