@@ -132,3 +132,20 @@ def test_no_accepted_plan_touches_the_table_or_itself_in_simulation(tmp_path_fac
     summary = run(result, ARM4, backend, rate=100.0)
     assert summary.cycles == summary.planned_cycles
     assert backend.deepest == np.inf, f"MuJoCo found a contact {backend.deepest * 1e3:.2f} mm deep"
+
+
+def test_a_planar_arm_pitches_its_tool_clear_of_an_obstacle(tmp_path):
+    # OpenManipulator-X level at (0.2, 0, 0.1): its hand's capsule bottom is 0.088 m high; a cup
+    # 2 mm below it is inside the clearance, so a free tool pitch turns the hand away
+    head = "obstacles:\n  - name: cup\n    sphere: {center: [0.137, 0, 0.066], radius: 0.02}\n"
+    home = "  - shoulder: {quat: [1, 0, 0, 0]}\n    elbow: {angle: 0}\n    wrist: {angle: 0}\n"
+    result, path = planned(tmp_path, home + "  - tool: [0.2, 0, 0.1]\n", arm="openmanipulator-x", head=head)
+    arm = ARMS["openmanipulator-x"]
+    chosen = result.keyframes[-1].angles
+    np.testing.assert_allclose(mujoco_fk(arm.spec, chosen).positions[0, -1], [0.2, 0, 0.1], atol=1e-6)
+    assert abs(np.sum(chosen[1:])) > np.radians(5)  # not level any more
+    assert collision_checker(arm, load_waypoints(path).obstacles).contacts(chosen) == []
+    fixed = home + "  - tool: {position: [0.2, 0, 0.1], tool_pitch: 0}\n"
+    assert refusal(tmp_path, fixed, arm="openmanipulator-x", head=head) == (
+        'w.yaml:10: waypoints[1] "#1": this pose collides: hand and cup come within 2.0 mm, inside the clearance '
+        '5.0 mm; leave out tool_pitch to let armctl search for a clear pose')
