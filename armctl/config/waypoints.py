@@ -28,6 +28,7 @@ from armctl.trajectory.timing import EASINGS
 log = logging.getLogger(__name__)
 
 FRAMES = ("local", "world")  # a group target's frame: its parent link's, or the world (base) frame
+MAX_WAYPOINTS = 100_000  # waypoints a file may list
 _UNUSABLE_UNITS = AngleUnit("", 1.0)  # a file's own numbers, when its `units` is not one we know (a problem already)
 
 
@@ -105,6 +106,9 @@ def load_waypoints(path: str | Path) -> WaypointFile:
     easing = top.optional("easing", choice(*EASINGS), default="minimum-jerk")
     listed = top.get("waypoints", required=True)
     items = sequence(listed, problems, at_least=1, what="waypoint") if listed is not None else []
+    if len(items) > MAX_WAYPOINTS:
+        problems.add(listed, f"expected at most {MAX_WAYPOINTS} waypoints, got {len(items)}")
+        items = []
     clearance = read_clearance(top.get("clearance", required=False), problems)
     obstacles = read_obstacles(top.get("obstacles", required=False), unit, problems)
     top.finish()

@@ -20,7 +20,7 @@ A converter is a callable ``(node, problems) -> value | INVALID``.
 Hostile files cannot crash, hang or exhaust the reader: it refuses, each with its line where
 there is one, a file over MAX_FILE_BYTES, one that is not a regular file, bytes that are not
 UTF-8, characters YAML cannot hold, nesting deeper than MAX_DEPTH, aliases (and `<<` merges)
-that expand to more than MAX_NODES nodes or refer to themselves, and numbers beyond
+that add more than MAX_NODES nodes when expanded or refer to themselves, and numbers beyond
 MAX_MAGNITUDE; a scalar that fails to construct (`!!float x`, `2001-02-30`) is a value no
 converter accepts.
 """
@@ -59,9 +59,10 @@ INVALID: Any = _Invalid()
 
 MAX_FILE_BYTES = 10 * 2 ** 20  # a config file is at most 10 MiB
 MAX_DEPTH = 64  # nested lists and mappings, aliases expanded
-MAX_NODES = 100_000  # nodes of a file with every alias and merge expanded
+MAX_NODES = 100_000  # nodes that aliases and merges may add when expanded
 MAX_MAGNITUDE = 1e9  # a number (in its field's unit) is at most this large
 _LONGEST_SHOWN = 40  # characters of a value quoted in a message
+_CONSTRUCTOR = yaml.constructor.SafeConstructor()  # turns scalar nodes into values (one is enough)
 
 
 class _Tagged:
@@ -119,11 +120,14 @@ class Node:
         if not isinstance(self.yaml, yaml.ScalarNode):
             return None
         try:
-            return yaml.constructor.SafeConstructor().construct_object(self.yaml, deep=True)
+            return _CONSTRUCTOR.construct_object(self.yaml, deep=True)
         except yaml.constructor.ConstructorError:
             return _Tagged(self.yaml.tag)
         except (ValueError, TypeError, KeyError, IndexError, AttributeError, OverflowError):
             return _Unreadable(self.yaml.value, self.yaml.tag)  # PyYAML's constructors raise all of these
+        finally:  # a scalar's value: nothing to keep for later (a failed one leaves it half-built)
+            _CONSTRUCTOR.constructed_objects.pop(self.yaml, None)
+            _CONSTRUCTOR.recursive_objects.pop(self.yaml, None)
 
     def describe(self) -> str:
         """What the node holds, for "got ..." in messages: 'abc', 12, true, null, a list of 2."""
@@ -201,53 +205,57 @@ class _Refused(Exception):
         self.mark = mark
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """PyYAML's safe composer, refusing nesting deeper than MAX_DEPTH and more than MAX_NODES
-    nodes, both counted with aliases expanded, and an alias inside the node it names."""
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's composer: ~14x faster on a big file
 
-    def __init__(self, text: str):
-        super().__init__(text)
-        self._open = 0  # nodes being composed (the composer's recursion depth)
-        self._sizes: dict[int, tuple[int, int]] = {}  # id(node) -> (nodes, height), aliases expanded
 
-    def compose_node(self, parent, index):
-        event = self.peek_event()
-        if isinstance(event, yaml.AliasEvent):
-            named = self.anchors.get(event.anchor)
-            if named is not None and id(named) not in self._sizes:
-                raise _Refused(event.start_mark, f"the alias *{event.anchor} is inside the node it names "
-                                                 "(a recursive alias)")
-            return super().compose_node(parent, index)  # an undefined alias: the composer's own error
-        self._open += 1
-        if self._open > MAX_DEPTH:
-            raise _Refused(event.start_mark, f"nested deeper than {MAX_DEPTH} levels")
-        node = super().compose_node(parent, index)
-        self._open -= 1
-        if isinstance(node, yaml.ScalarNode):
-            children = []
-        elif isinstance(node, yaml.SequenceNode):
-            children = node.value
-        else:
-            children = [part for pair in node.value for part in pair]
-        counted = [self._sizes[id(child)] for child in children]
-        size = 1 + sum(nodes for nodes, _ in counted)
-        height = 1 + max((h for _, h in counted), default=0)
-        if height > MAX_DEPTH:
-            raise _Refused(event.start_mark, f"nested deeper than {MAX_DEPTH} levels (aliases expanded)")
-        if size > MAX_NODES:
-            raise _Refused(event.start_mark, f"expands to more than {MAX_NODES} nodes through aliases "
-                                             f"or merges (at most {MAX_NODES})")
-        self._sizes[id(node)] = (size, height)
-        return node
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.SequenceNode):
+        return node.value
+    if isinstance(node, yaml.MappingNode):
+        return [part for pair in node.value for part in pair]
+    return []
+
+
+def _check_bounds(root: yaml.Node) -> None:
+    """_Refused where nesting passes MAX_DEPTH or aliases add more than MAX_NODES nodes, both
+    counted with aliases expanded, or an alias is inside the node it names (a cycle). An
+    iterative walk over the composed graph, each node once: no recursion, no expansion."""
+    done: dict[int, tuple[int, int]] = {}  # id(node) -> (nodes, height), aliases expanded
+    open_ = set()  # the nodes on the path from the root
+    stack = [(root, False)]
+    while stack:
+        node, finishing = stack.pop()
+        key = id(node)
+        if finishing:
+            counted = [done[id(child)] for child in _children(node)]
+            size, height = 1 + sum(n for n, _ in counted), 1 + max((h for _, h in counted), default=0)
+            open_.discard(key)
+            if height > MAX_DEPTH:
+                raise _Refused(node.start_mark, f"nested deeper than {MAX_DEPTH} levels (an alias counts as "
+                                                "the node it names)")
+            if size - len(done) > MAX_NODES:  # more than all nodes written so far: aliases add the rest
+                raise _Refused(node.start_mark, f"aliases or merges here add more than {MAX_NODES} nodes when "
+                                                f"expanded (at most {MAX_NODES})")
+            done[key] = (size, height)
+        elif key in open_:
+            raise _Refused(node.start_mark, f"an alias is inside the node it names (a recursive alias, "
+                                            f"anchored at line {node.start_mark.line + 1})")
+        elif key not in done:
+            open_.add(key)
+            stack.append((node, True))
+            stack.extend((child, False) for child in _children(node) if id(child) not in done)
 
 
 def parse_yaml(text: str, file: str) -> Node:
     """YAML text -> its root node; ConfigError (one problem, with its line) on bad syntax or a
     bound exceeded (see the module's docstring)."""
-    loader = None
     try:
-        loader = _BoundedLoader(text)  # its reader checks every character at once
-        root = loader.get_single_node()
+        root = yaml.compose(text, Loader=_LOADER)
+        if root is not None:
+            _check_bounds(root)
+    except RecursionError:  # PyYAML's pure-Python composer, without libyaml, on very deep nesting
+        raise ConfigError(ConfigProblem(file, None, "", f"nested deeper than {MAX_DEPTH} levels (far deeper)")) \
+            from None
     except _Refused as e:
         raise ConfigError(ConfigProblem(file, e.mark.line + 1, "", str(e))) from None
     except yaml.reader.ReaderError as e:  # a character YAML cannot hold: its line, counted up to it
@@ -255,21 +263,36 @@ def parse_yaml(text: str, file: str) -> Node:
         raise ConfigError(ConfigProblem(file, line, "", f"character #x{e.character:04x} is not allowed in YAML "
                                                          "(not printable text)")) from None
     except yaml.MarkedYAMLError as e:
-        mark = e.problem_mark or e.context_mark
-        line = mark.line + 1 if mark is not None else None
-        detail = e.problem or e.context or "unreadable"
-        if e.context and e.problem:
-            since = f" started at line {e.context_mark.line + 1}" if e.context_mark else ""
-            detail += f" ({e.context}{since})"
-        raise ConfigError(ConfigProblem(file, line, "", f"YAML syntax error: {detail}")) from None
+        raise ConfigError(ConfigProblem(file, *_syntax_error(_in_python_words(text, e)))) from None
     except yaml.YAMLError as e:
         raise ConfigError(ConfigProblem(file, None, "", f"YAML error: {e}")) from None
-    finally:
-        if loader is not None:
-            loader.dispose()
     if root is None:
         raise ConfigError(ConfigProblem(file, None, "", "the file is empty"))
     return Node(root)
+
+
+def _in_python_words(text: str, error: yaml.MarkedYAMLError) -> yaml.MarkedYAMLError:
+    """The same syntax error as PyYAML's Python parser words it (it names the undefined alias and
+    the token found); libyaml's own where the Python parser cannot get there (deep nesting)."""
+    if _LOADER is yaml.SafeLoader:
+        return error
+    try:
+        yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as worded:
+        return worded
+    except (RecursionError, yaml.YAMLError):
+        pass
+    return error
+
+
+def _syntax_error(error: yaml.MarkedYAMLError) -> tuple[int | None, str, str]:
+    """(line, field, message) of a YAML syntax error."""
+    mark = error.problem_mark or error.context_mark
+    detail = error.problem or error.context or "unreadable"
+    if error.context and error.problem:
+        since = f" started at line {error.context_mark.line + 1}" if error.context_mark else ""
+        detail += f" ({error.context}{since})"
+    return (mark.line + 1 if mark is not None else None), "", f"YAML syntax error: {detail}"
 
 
 def read_yaml(path: str | Path) -> Node:

@@ -40,6 +40,7 @@ log = logging.getLogger(__name__)
 
 KINDS = {3: "S3", 2: "S2", 1: "S1"}
 GIMBAL_TOLERANCE = 1e-3  # [rad] distance from a singularity at which a group's first angle is held
+LIMIT_ROUNDOFF = 1e-9  # [rad] an IK angle this little past a joint limit is on it (round-off)
 
 
 @dataclass(frozen=True)
@@ -260,6 +261,8 @@ class Arm:
                 log.debug("group %s: %d sample(s) within %g rad of a singularity, first angle held",
                           name, solution.held[g], gimbal_tolerance)
         angles = solution.angles.reshape(shape + (self.n,))
+        if not solution.within:
+            angles = self._onto_limits(angles)
         if check_limits and not (solution.within and len(given) == len(self.groups)):  # else the solver checked
             self.check_limits(angles)
         residual, singular = solution.residual.reshape((-1,) + shape), solution.singular.reshape((-1,) + shape)
@@ -301,6 +304,15 @@ class Arm:
                 raise InputError(f"{name}: a zero vector is not a direction")
             return target / length
         return rotation.normalize(target)
+
+    def _onto_limits(self, angles: np.ndarray) -> np.ndarray:
+        """Angles less than LIMIT_ROUNDOFF past a limit put on it: the round-off of a target written
+        exactly at the limit (euler [150, ...] for a ±150° joint came back 4e-16 rad past it)."""
+        over = (angles > self.upper) & (angles <= self.upper + LIMIT_ROUNDOFF)
+        under = (angles < self.lower) & (angles >= self.lower - LIMIT_ROUNDOFF)
+        if not (over.any() or under.any()):
+            return angles
+        return np.where(over, self.upper, np.where(under, self.lower, angles))
 
     def check_limits(self, angles) -> None:
         """JointLimitError for the first joint angle (..., n) [rad] outside its limits."""

@@ -39,7 +39,11 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 _MAX_STRETCH = 3.0  # a segment grows at most this much per round of the speed check
-_CHECK_SAMPLES = 101  # fewest samples per segment in the post-IK check
+_CHECK_SAMPLES = 101  # fewest samples per moving segment in the post-IK check
+# most samples per segment: a segment slower than check_rate allows is checked this densely, so a
+# long slow one costs no more than a quick one (0.09 ° per sample for a whole turn)
+_MOST_CHECK_SAMPLES = 4001
+MAX_DURATION = 24 * 3600.0  # [s] the longest motion planned
 _JUMP = math.radians(30.0)  # [rad] a joint step this large between two check samples is a jump
 # The free parameter's offsets tried, nearest first, when the default pose of a tool target
 # collides: every 10° round the circle (the elbow's swivel, or a planar arm's tool pitch).
@@ -109,10 +113,12 @@ class Plan:
         times = np.array([k.time for k in self.keyframes])
         arriving = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
         angles = np.empty((len(t), len(self.arm.joints)))
-        for k in np.unique(arriving):
-            rows = arriving == k
-            angles[rows] = self.arm.ik(self._ik_targets(t[rows]), previous=self.keyframes[k - 1].angles,
-                                       check_limits=False).angles
+        bounds = np.searchsorted(arriving, np.arange(1, len(times) + 1))  # t is sorted: one slice per segment
+        for k in range(1, len(times)):
+            rows = slice(bounds[k - 1], bounds[k])
+            if rows.start < rows.stop:
+                angles[rows] = self.arm.ik(self._ik_targets(t[rows]), previous=self.keyframes[k - 1].angles,
+                                           check_limits=False).angles
         return angles
 
     def _ik_targets(self, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -289,7 +295,12 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
     keyframes = _timed_keyframes(items, targets, arm, start, easing, options, located, problems)
     if problems:
         raise PlanningError("\n".join(problems))
+    if len(keyframes) == 1:  # one waypoint, where the arm already is: hold it a moment
+        only = keyframes[0]
+        keyframes.append(Keyframe(f"{only.name} (hold)", only.time + options.min_segment, only.angles, "hold",
+                                  only.easing, only.waypoint))
     for _ in range(options.stretch_rounds):
+        _check_duration(keyframes, where)
         result = _build(arm, keyframes, interpolation, easing)
         stretched = _check(result, options, located, problems)
         if problems:
@@ -302,6 +313,16 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
         keyframes = stretched
     raise PlanningError(f"{where}: the velocity limits could not be met after "
                         f"{options.stretch_rounds} rounds of stretching auto-timed segments")
+
+
+def _check_duration(keyframes: list[Keyframe], where: str) -> None:
+    """PlanningError for a motion longer than MAX_DURATION (its samples would not fit in memory)."""
+    if keyframes[-1].time > MAX_DURATION:
+        longest = max(range(1, len(keyframes)), key=lambda k: keyframes[k].time - keyframes[k - 1].time)
+        span = keyframes[longest].time - keyframes[longest - 1].time
+        raise PlanningError(f"{where}: the motion would last {keyframes[-1].time / 3600:.3g} h; at most "
+                            f"{MAX_DURATION / 3600:g} h are planned (the longest part: {keyframes[longest].label}, "
+                            f"{span:.3g} s)")
 
 
 def collision_checker(arm: Arm, obstacles=(), clearance: float | None = None) -> CollisionChecker:
@@ -385,9 +406,8 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
     segment is too fast, else None (the plan stands, with its check samples stored)."""
     arm, frames = result.arm, result.keyframes
     times = np.array([k.time for k in frames])
-    t = np.unique(np.concatenate([  # check_rate, and at least _CHECK_SAMPLES in every segment
-        np.linspace(a, b, max(_CHECK_SAMPLES, int(math.ceil((b - a) * options.check_rate)) + 1))
-        for a, b in zip(times[:-1], times[1:])]))
+    t = np.unique(np.concatenate([np.linspace(a, b, _check_samples(a, b, k.timed_by, options))
+                                  for a, b, k in zip(times[:-1], times[1:], frames[1:])]))
     angles = result.joint_angles(t)
     segment = _arriving(times, t)
 
@@ -415,14 +435,14 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
             "waypoint that steers around it")
         return None
     speed = steps / np.diff(t)[:, None]
-    interval_segment = segment[1:]
+    interval_segment = segment[1:]  # sorted: each segment's intervals are one run
     ratio = speed / arm.max_velocity
     stretch = np.ones(len(frames))
+    bounds = np.searchsorted(interval_segment, np.arange(1, len(frames) + 1))
     for k in range(1, len(frames)):
-        in_segment = interval_segment == k
-        if not np.any(in_segment):
+        if bounds[k - 1] == bounds[k]:
             continue
-        worst = ratio[in_segment].max(axis=0)
+        worst = ratio[bounds[k - 1]:bounds[k]].max(axis=0)
         j = int(np.argmax(worst))
         if worst[j] <= 1.0 + 1e-6:
             continue
@@ -446,6 +466,15 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
              int(np.sum(stretch > 1.0)))
     return [Keyframe(k.name, float(nt), k.angles, k.timed_by, k.easing, k.waypoint)
             for k, nt in zip(frames, new_times)]
+
+
+def _check_samples(start: float, end: float, timed_by: str, options: PlanOptions) -> int:
+    """Check samples of the segment start .. end [s]: check_rate, at least _CHECK_SAMPLES and at
+    most _MOST_CHECK_SAMPLES; a hold, where nothing moves, its two ends."""
+    if timed_by == "hold":
+        return 2
+    wanted = math.ceil((end - start) * options.check_rate) + 1
+    return int(min(max(_CHECK_SAMPLES, wanted), _MOST_CHECK_SAMPLES))
 
 
 def _arriving(times: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -32,6 +32,13 @@ BASE = "base"
 FLOOR_GEOM, BASE_GEOM = "floor", "base_servo"
 OBSTACLE_RGBA = (0.35, 0.55, 0.85, 0.6)
 TOLERATED_SLACK = 1e-4  # [m] how much closer a tolerated contact may come (sampling, solver noise)
+# A point of the arm moves at most this fraction of the clearance between two checked samples
+# (bounded as in `_levers`), plus one sample's own travel: samples of a slow motion are skipped,
+# those of a fast one all checked.
+CHECK_STEP = 0.25
+# [m] beyond the chain's own lengths, how far a part (a servo case, a gripper) reaches from the
+# last joint point: the largest case diagonal of the table (XM540: 0.08 m) and a margin.
+PART_REACH = 0.1
 
 
 class Contact(NamedTuple):
@@ -105,6 +112,7 @@ class CollisionChecker:
         self.model = checking_model(arm, self.obstacles, self.clearance)
         self.data = mujoco.MjData(self.model)
         self._qpos = joint_qpos_indices(self.model, arm)
+        self._levers = _levers(arm)
         links = part_names(arm)
         named = {FLOOR_GEOM: TABLE, BASE_GEOM: BASE}
         named.update({f"obstacle:{o.name}": o.name for o in self.obstacles})
@@ -152,17 +160,16 @@ class CollisionChecker:
         """The first configuration of `angles` (m, n) [rad] within the clearance, with its closest
         pair; None when all are clear. `tolerated`: contacts the sequence starts in (an arm resting
         on the table), allowed until the pair first clears, as long as it gets no closer (0.1 mm).
-        Cost: one detection per sample, none for a sample equal to the one before (a stationary
-        hold costs one)."""
+        Cost: one detection per sample where the arm has moved CHECK_STEP of the clearance since the
+        last checked one (and the first and last samples): a stationary hold costs one, a slow
+        motion few."""
         q = np.asarray(angles, dtype=float)
         self._check_shape(q)
         if q.ndim != 2:
             raise ShapeError(f"angles: expected a sequence of configurations (m, {len(self.arm.joints)}), "
                              f"got {q.shape}")
         allowed = {(c.first, c.second): c.distance - TOLERATED_SLACK for c in tolerated}
-        moved = np.ones(len(q), dtype=bool)
-        moved[1:] = np.any(q[1:] != q[:-1], axis=1)
-        for index in np.flatnonzero(moved):
+        for index in self._due(q):
             if not self._detect(q[index]) and not allowed:
                 continue
             contacts = self._contacts()
@@ -173,6 +180,17 @@ class CollisionChecker:
                 return Collision(int(index), bad[0])
         return None
 
+    def _due(self, q: np.ndarray) -> np.ndarray:
+        """Indices of the samples (m, n) to check: the first, the last, and each where the bound
+        on how far any point has moved since the last checked one passes CHECK_STEP x clearance."""
+        travel = np.zeros(len(q))
+        travel[1:] = np.cumsum(np.abs(np.diff(q, axis=0)) @ self._levers)
+        steps = np.floor(travel / (CHECK_STEP * self.clearance)) if self.clearance > 0 else np.arange(len(q))
+        due = np.ones(len(q), dtype=bool)
+        due[1:] = steps[1:] > steps[:-1]
+        due[0] = due[-1] = True
+        return np.flatnonzero(due)
+
     def describe(self, contact: Contact) -> str:
         """ "forearm and table overlap by 12.3 mm (clearance 5.0 mm)" or "... come within 3.2 mm,
         inside the clearance 5.0 mm"."""
@@ -180,3 +198,11 @@ class CollisionChecker:
         if contact.distance < 0:
             return f"{contact.bodies} overlap by {-contact.distance * 1e3:.1f} mm (clearance {clearance:.1f} mm)"
         return f"{contact.bodies} come within {contact.distance * 1e3:.1f} mm, inside the clearance {clearance:.1f} mm"
+
+
+def _levers(arm: ArmSpec) -> np.ndarray:
+    """(n,) [m] for each joint, a bound on how far from its axis a point it moves can be: the
+    lengths of the chain beyond it and the tool, plus PART_REACH. A turn of dθ moves no point
+    more than lever · dθ, and a motion Σ lever_j · |dθ_j| (the triangle inequality)."""
+    lengths = [float(np.linalg.norm(joint.origin)) for joint in arm.joints[1:]] + [float(np.linalg.norm(arm.tool))]
+    return np.cumsum(lengths[::-1])[::-1] + PART_REACH

@@ -19,7 +19,7 @@ import numpy as np
 
 from armctl.errors import InputError, PlanningError
 from armctl.trajectory.paths import INTERPOLATIONS
-from armctl.trajectory.timing import check_easing, scale_segments
+from armctl.trajectory.timing import eased_segments, scale_segments
 
 
 class AngleSample(NamedTuple):
@@ -46,8 +46,7 @@ class AnglePath:
         self.easings = (easing,) * segments if isinstance(easing, str) else tuple(easing)
         if len(self.easings) != segments:
             raise InputError(f"easing: expected 1 or {segments} names, got {len(self.easings)}")
-        for name in self.easings:
-            check_easing(name)
+        self._eased = eased_segments(self.easings)  # checks the names
         self.interpolation = interpolation
         h = np.diff(self.times)
         if interpolation == "c1":
@@ -79,7 +78,7 @@ class AnglePath:
         tau = (t - self.times[k]) / h
         a0, a1 = self.angles[k], self.angles[k + 1]
         if self.interpolation == "slerp":
-            s = scale_segments(self.easings, k, tau)
+            s = scale_segments(self._eased, k, tau)
             delta = a1 - a0
             return AngleSample(a0 + s.s * delta, s.ds * delta / h, s.dds * delta / h**2)
         m0, m1 = self.slopes[k] * h, self.slopes[k + 1] * h  # slopes per unit τ

@@ -27,7 +27,7 @@ from armctl import rotation
 from armctl.trajectory.curves import BOUNDARIES, CumulativeBezier, GreatArcs, segment_rotvecs, sphere_slerp, swing_chain
 from armctl.errors import InputError, PlanningError, ShapeError
 from armctl.trajectory.spline import RotvecSpline
-from armctl.trajectory.timing import check_easing, scale_segments
+from armctl.trajectory.timing import check_easing, eased_segments, scale_segments
 
 __all__ = ["INTERPOLATIONS", "PathSample", "DirectionSample", "OrientationPath", "DirectionPath",
            "Trajectory", "sphere_slerp"]
@@ -126,17 +126,19 @@ class _EasedArcs:
     def __init__(self, points: np.ndarray, timeline: _Timeline, easing):
         self.arcs = GreatArcs(points)
         self.easing = _easings(easing, len(timeline.h))
+        self._eased = eased_segments(self.easing)
+        self._linear = not self._eased.any()
         self.timeline = timeline
 
     def parameter(self, segment, tau):
         """s at (segment, τ) (τ itself when every segment is linear)."""
-        if all(name == "linear" for name in self.easing):
+        if self._linear:
             return tau
-        return scale_segments(self.easing, segment, tau).s
+        return scale_segments(self._eased, segment, tau).s
 
     def scaling(self, segment, tau):
         """s, ds/dt [1/s], d²s/dt² [1/s²] at (segment, τ)."""
-        s, ds, dds = scale_segments(self.easing, segment, tau)
+        s, ds, dds = scale_segments(self._eased, segment, tau)
         h = np.take(self.timeline.h, segment)
         return s, ds / h, dds / (h * h)
 

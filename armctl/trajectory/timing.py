@@ -18,7 +18,7 @@ import numpy as np
 
 from armctl.errors import InputError
 
-__all__ = ["EASINGS", "TimeScaling", "scale", "scale_segments", "check_easing"]
+__all__ = ["EASINGS", "TimeScaling", "scale", "scale_segments", "eased_segments", "check_easing"]
 
 EASINGS = ("linear", "minimum-jerk")
 
@@ -53,15 +53,19 @@ def scale(name: str, tau) -> TimeScaling:
     )
 
 
-def scale_segments(easings: tuple[str, ...], segment: np.ndarray, tau) -> TimeScaling:
+def eased_segments(easings) -> np.ndarray:
+    """Per segment, whether its easing (names checked) is minimum-jerk: `scale_segments`' mask,
+    worked out once per path so that sampling costs nothing per segment."""
+    return np.array([check_easing(name) == "minimum-jerk" for name in easings], dtype=bool)
+
+
+def scale_segments(easings, segment: np.ndarray, tau) -> TimeScaling:
     """Each τ scaled by the easing of its segment: easings[segment] (vectorized, no loop).
 
-    easings: one name per segment; segment: int array shaped like τ.
+    easings: one name per segment, or their `eased_segments` mask; segment: int array shaped like τ.
     """
-    for name in easings:
-        check_easing(name)
+    eased = easings if isinstance(easings, np.ndarray) else eased_segments(easings)
     tau = np.asarray(tau, dtype=float)
-    eased = np.array([name == "minimum-jerk" for name in easings])
     if not eased.any():
         return scale("linear", tau)
     smooth = scale("minimum-jerk", tau)

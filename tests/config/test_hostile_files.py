@@ -49,8 +49,8 @@ BOMB = "".join(f"&m{i} " + ("{a: 1}" if i == 0 else "{<<: [" + ", ".join([f"*m{i
     (waypoint(hold="1.0e+300"), ":8: waypoints[1].hold", r"too large: 1e\+300"),
     (HEAD.replace("waypoints:\n", "waypoints: " + "[" * 500 + "]" * 500 + "\nx:\n"), ":3:",
      f"nested deeper than {MAX_DEPTH} levels"),
-    (HEAD + "  - &a {<<: *a, elbow: {angle: 0}}\n", ":7:", r"the alias \*a is inside the node it names"),
-    (HEAD + f"  - [{BOMB}]\n", ":7:", f"expands to more than {MAX_NODES} nodes"),
+    (HEAD + "  - &a {<<: *a, elbow: {angle: 0}}\n", ":7:", r"an alias is inside the node it names \(a recursive alias"),
+    (HEAD + f"  - [{BOMB}]\n", ":7:", f"aliases or merges here add more than {MAX_NODES} nodes"),
     ("? [a]\n: 1\n" + HEAD, ":1:", "expected text keys, got a list of 1"),
     (HEAD.encode() + b"  - name: caf\xe9\n", ":7:", "not UTF-8 text: byte 0xe9 at column 14"),
     (HEAD.encode() + b"  - name: a\x00\n", ":7:", "character #x0000 is not allowed in YAML"),
@@ -63,8 +63,8 @@ def test_hostile_waypoint_file_is_a_config_error_with_its_line(tmp_path, text, w
 
 def test_a_shallow_alias_expanding_deep_is_refused(tmp_path):
     deep = "[" * 40 + "1" + "]" * 40
-    said = problem_of(tmp_path, HEAD + f"x: &d {deep}\ny: [[[[[[[[[[[[[[[[[[[[[[[[[[[[*d]]]]]]]]]]]]]]]]]]]]]]]]]]]\n")
-    assert f"nested deeper than {MAX_DEPTH} levels (aliases expanded)" in said
+    said = problem_of(tmp_path, HEAD + f"x: &d {deep}\ny: {'[' * 30}*d{']' * 30}\n")
+    assert f"file.yaml:8: nested deeper than {MAX_DEPTH} levels (an alias counts as the node it names)" in said
 
 
 def test_arm_file_numbers_out_of_range_are_refused_at_load(tmp_path):
