@@ -158,7 +158,16 @@ def _fail(problems: list[str], where: str, waypoint: Waypoint, message: str) -> 
 
 def _resolve(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOptions,
              where: str, problems: list[str], checker: CollisionChecker) -> np.ndarray:
-    """Joint angles (n,) [rad] that reach `waypoint` starting from `previous`, clear of collisions."""
+    """Joint angles (n,) [rad] that reach `waypoint` starting from `previous`, clear of collisions.
+    A waypoint refused gives its angles put within the limits, so that the waypoints after it
+    are judged by their own targets (its out-of-limit angle is not said again for each)."""
+    found = len(problems)
+    angles = _resolved(waypoint, arm, previous, options, where, problems, checker)
+    return angles if len(problems) == found else np.clip(angles, arm.lower, arm.upper)
+
+
+def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanOptions,
+              where: str, problems: list[str], checker: CollisionChecker) -> np.ndarray:
     angles = previous.copy()
     try:
         if waypoint.tool is not None:

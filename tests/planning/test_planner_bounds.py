@@ -83,3 +83,13 @@ def test_planning_time_grows_linearly_in_check_samples(tmp_path):
                                for i in range(count))
         return len(plan(job(tmp_path, body), ARM).check_times)
     assert samples(40) == pytest.approx(4 * samples(10), rel=0.05)
+
+
+def test_a_limit_error_is_said_once_at_the_waypoint_that_breaks_it(tmp_path):
+    body = (FIRST + "  - name: too far\n    elbow: {angle: 500}\n"
+            "  - name: shoulder only\n    shoulder: {euler: [10, -30, 0], seq: ZYX}\n"
+            "  - name: shoulder again\n    shoulder: {euler: [20, -30, 0], seq: ZYX}\n")
+    with pytest.raises(PlanningError) as caught:
+        plan(job(tmp_path, body), ARM)
+    lines = str(caught.value).splitlines()
+    assert len(lines) == 1 and '"too far"' in lines[0] and "elbow_pitch" in lines[0], lines
