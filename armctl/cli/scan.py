@@ -2,8 +2,8 @@
 
 Prints one line per servo found: baud rate, id, model name, firmware version. By default it
 tries every rate an X-series servo can be set to and dynamixel-sdk can open
-(`armctl.dynamixel.baud`). On a pseudo-terminal (the virtual bus) the baud rate means nothing
-and every rate answers.
+(`armctl.dynamixel.baud`). Each servo answers at its own Baud Rate (8) only, on the virtual bus
+too (it reads the speed the client set on its pseudo-terminal), so a servo is listed once.
 """
 
 from __future__ import annotations

@@ -30,6 +30,15 @@ SDK_BAUD_RATES = frozenset({
 })
 
 
+def baud_rate_value(baudrate: int) -> int:
+    """The Baud Rate (8) register value that selects `baudrate` [bit/s]; InputError if none does."""
+    for value, rate in BAUD_RATE_VALUES.items():
+        if rate == baudrate:
+            return value
+    raise InputError(f"no Dynamixel Baud Rate (8) value selects {baudrate} bit/s; the register's rates are "
+                     f"{', '.join(map(str, BAUD_RATE_VALUES.values()))}")
+
+
 def model_baud_rates(model: ServoModel) -> tuple[int, ...]:
     """[bit/s] the rates `model`'s Baud Rate register can select, ascending."""
     low, high = model.register("Baud_Rate").range

@@ -15,11 +15,11 @@ from types import MappingProxyType
 
 import numpy as np
 
-EEPROM_END = 64  # addresses below this are EEPROM: locked while Torque Enable is 1
+EEPROM_END = 64  # addresses below this are EEPROM (locked while Torque Enable is 1); a few above it too
 
 
 class OperatingMode(enum.IntEnum):
-    """Values of Operating_Mode (11). XL430/XC430 have no current modes (0, 5)."""
+    """Values of Operating_Mode (11); no other value is accepted. XL430/XC430 have no current modes (0, 5)."""
 
     CURRENT = 0
     VELOCITY = 1
@@ -59,12 +59,13 @@ class Register:
     name: str  # e-manual name with underscores: "Goal_Position"
     address: int
     size: int  # bytes: 1, 2 or 4
-    area: str  # "EEPROM" | "RAM"
+    area: str  # "EEPROM" (kept in flash, locked while Torque Enable is 1) | "RAM"
     access: str  # "R" | "RW"
     default: int  # factory value (raw units); 0 where the e-manual gives "-"
     low: int | None  # data range (raw); None = full range of the size
     high: int | None
     signed: bool = False
+    choices: tuple[int, ...] | None = None  # the only values in [low, high] it takes (Operating Mode), if listed
 
     def __post_init__(self):
         if self.size not in (1, 2, 4):
@@ -73,8 +74,10 @@ class Register:
             raise ValueError(f"register {self.name}: area must be 'EEPROM' or 'RAM', got {self.area!r}")
         if self.access not in ("R", "RW"):
             raise ValueError(f"register {self.name}: access must be 'R' or 'RW', got {self.access!r}")
-        if (self.area == "EEPROM") != (self.address < EEPROM_END):
-            raise ValueError(f"register {self.name}: address {self.address} is not in the {self.area} area")
+        if self.area == "RAM" and self.address < EEPROM_END:
+            raise ValueError(f"register {self.name}: address {self.address} is not in the RAM area")
+        if self.choices is not None and not all(self.range[0] <= c <= self.range[1] for c in self.choices):
+            raise ValueError(f"register {self.name}: choices {self.choices} are not all in its range {self.range}")
         lo, hi = self.representable
         if not lo <= self.default <= hi:
             raise ValueError(f"register {self.name}: default {self.default} does not fit {self.size} bytes")
@@ -90,6 +93,11 @@ class Register:
         """The fixed data range (raw), the size's full range where the e-manual gives none."""
         lo, hi = self.representable
         return (lo if self.low is None else self.low, hi if self.high is None else self.high)
+
+    def accepts(self, value: int) -> bool:
+        """Whether a write of `value` is inside the fixed data range (else a Data Range error)."""
+        lo, hi = self.range
+        return lo <= value <= hi and (self.choices is None or value in self.choices)
 
     def decode(self, data: bytes) -> int:
         """Little-endian bytes -> value, sign-extended for signed registers."""

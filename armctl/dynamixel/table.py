@@ -9,7 +9,14 @@ Register values are raw control-table units. `low`/`high` are the e-manual's fix
 "Range" column (writing outside it is a Data Range error); ranges that depend on other
 registers (Goal Position within the position limits, Goal Velocity within the velocity
 limit, ...) are listed in `DYNAMIC_LIMITS` (writing outside them is a Data Limit error).
-Indirect Address/Data and the XM540 external ports are not modelled. Registers read or
+Indirect Address n / Indirect Data n are registers like the others (`INDIRECT_LAYOUTS`: 20 on
+the XL330, 56 in two banks on the X430/X540), and `ServoModel.indirect` maps each Indirect Data
+byte to the Indirect Address register that says where it points. The Indirect Address registers
+are listed in the e-manual's RAM table but kept in flash: they are locked while torque is on, as
+the EEPROM is ("Indirect address would not be accessible when the torque is already enabled",
+dynamixel-sdk's indirect_address example), so their area here is "EEPROM". Operating Mode takes
+only the modes its model has (`Register.choices`). Backup Ready (147), the XL330's Startup
+Configuration (60) and PWM Slope (62), and the XM540 external ports are not modelled. Registers read or
 written together are a `Block` (`ServoModel.block`), whose layout comes from the table. The
 register type and what some register values mean are in `armctl.dynamixel.registers`, the
 size of their LSBs in `armctl.dynamixel.units`, the Baud Rate values in `armctl.dynamixel.baud`.
@@ -44,11 +51,16 @@ class ServoModel:
     nominal_voltage: float = 12.0  # [V] the voltage stall_torque and max_velocity are given at
     stall_current: float = 0.0  # [A] at stall and nominal voltage (e-manual specifications)
     by_address: Mapping[int, Register] = field(init=False, repr=False, compare=False)
+    # Indirect Data n's address -> Indirect Address n's address (the register holding its target)
+    indirect: Mapping[int, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         regs = MappingProxyType(dict(self.registers))
         object.__setattr__(self, "registers", regs)
         object.__setattr__(self, "by_address", MappingProxyType({r.address: r for r in regs.values()}))
+        object.__setattr__(self, "indirect", MappingProxyType({
+            reg.address: regs[f"{INDIRECT_ADDRESS}{name[len(INDIRECT_DATA):]}"].address
+            for name, reg in regs.items() if name.startswith(INDIRECT_DATA)}))
         if (self.current_unit is None) == (self.load_unit is None):
             raise ValueError(f"model {self.name}: exactly one of current_unit and load_unit must be set")
         present = "Present_Current" if self.current_unit is not None else "Present_Load"
@@ -135,6 +147,44 @@ _X_SERIES = (
     ("Present_Temperature", 146, 1, "R", 0, None, None, False),
 )
 
+INDIRECT_ADDRESS, INDIRECT_DATA = "Indirect_Address_", "Indirect_Data_"  # + n, from 1
+
+
+@dataclass(frozen=True)
+class IndirectBank:
+    """Indirect Address first..first+count-1 at `address` (2 bytes each), then their Indirect Data bytes."""
+
+    first: int  # n of its first Indirect Address
+    count: int
+    address: int  # of its first Indirect Address; its first Indirect Data follows the last address
+
+
+# Per model-name prefix: the banks and the highest address an Indirect Address may point at
+# (e-manual control tables: XL330 168-206 / 208-227, "64 ~ 227"; X430/X540 168-222 / 224-251
+# and 578-632 / 634-661, "64 ~ 661").
+INDIRECT_LAYOUTS: Mapping[str, tuple[tuple[IndirectBank, ...], int]] = MappingProxyType({
+    "XL330": ((IndirectBank(1, 20, 168),), 227),
+    "X430/X540": ((IndirectBank(1, 28, 168), IndirectBank(29, 28, 578)), 661),
+})
+
+
+def _indirect_rows(layout: tuple[tuple[IndirectBank, ...], int]) -> list[tuple]:
+    """`_X_SERIES` rows of a model's Indirect Address and Data registers (factory: each points at its data)."""
+    banks, last_target = layout
+    rows = []
+    for bank in banks:
+        data = bank.address + 2 * bank.count
+        for i in range(bank.count):
+            rows.append((f"{INDIRECT_ADDRESS}{bank.first + i}", bank.address + 2 * i, 2, "RW", data + i,
+                         EEPROM_END, last_target, False))
+            rows.append((f"{INDIRECT_DATA}{bank.first + i}", data + i, 1, "RW", 0, 0, 255, False))
+    return rows
+
+
+# Operating Mode (11) values each model has (e-manual "Operating Mode (11)" of each page)
+_MODES_WITH_CURRENT = (0, 1, 3, 4, 5, 16)
+_MODES_WITHOUT_CURRENT = (1, 3, 4, 16)  # XL430, XC430: no current sensing
+
 # Writing outside [low, high] of these gives a Data Limit error; a name is another
 # register's value, "-NAME" its negation. Goal_Position's limits apply in Position
 # Control Mode (Operating_Mode 3) only; in the other modes its fixed range applies.
@@ -197,9 +247,10 @@ _MODEL_DATA = {
 }
 
 
-def _registers(number: int, firmware: int, overrides: Mapping, has_current: bool) -> dict[str, Register]:
+def _registers(number: int, firmware: int, overrides: Mapping, has_current: bool,
+               indirect: tuple[tuple[IndirectBank, ...], int]) -> dict[str, Register]:
     out: dict[str, Register] = {}
-    for name, address, size, access, default, low, high, signed in _X_SERIES:
+    for name, address, size, access, default, low, high, signed in (*_X_SERIES, *_indirect_rows(indirect)):
         if not has_current and name in _NO_CURRENT:
             continue
         if not has_current and name == "Present_Current":
@@ -213,8 +264,11 @@ def _registers(number: int, firmware: int, overrides: Mapping, has_current: bool
             default = number
         elif name == "Firmware_Version":
             default = firmware
-        area = "EEPROM" if address < EEPROM_END else "RAM"
-        out[name] = Register(name, address, size, area, access, default, low, high, signed)
+        area = "EEPROM" if address < EEPROM_END or name.startswith(INDIRECT_ADDRESS) else "RAM"
+        choices = None
+        if name == "Operating_Mode":
+            choices = _MODES_WITH_CURRENT if has_current else _MODES_WITHOUT_CURRENT
+        out[name] = Register(name, address, size, area, access, default, low, high, signed, choices)
     return out
 
 
@@ -225,7 +279,8 @@ def _build_models() -> dict[int, ServoModel]:
         models[number] = ServoModel(
             number=number,
             name=name,
-            registers=_registers(number, firmware, overrides, current is not None),
+            registers=_registers(number, firmware, overrides, current is not None,
+                                 INDIRECT_LAYOUTS["XL330" if name.startswith("XL330") else "X430/X540"]),
             resolution=TICKS_PER_TURN,
             velocity_unit=VELOCITY_UNIT,
             current_unit=current,

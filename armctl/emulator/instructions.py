@@ -1,7 +1,11 @@
 """What the servos on a virtual bus do with each Protocol 2.0 instruction packet.
 
 Replies follow the e-manual (https://emanual.robotis.com/docs/en/dxl/protocol2/): no status
-packet for broadcast Read/Write, Sync/Bulk Write or Action; Ping always answered, Read
+packet for broadcast Read/Write, Sync/Bulk Write, Action, Factory Reset, Reboot or Clear; a
+broadcast Factory Reset with option 0xFF is not executed ("Factory Reset (0x06)": from firmware
+42 the X-series ignore it), with 0x01 or 0x02 it is; Clear of the turn count is refused with
+Result Fail while Moving (122) is 1; Reboot and Factory Reset happen after their status packet
+(which carries the old ID, at the old baud rate). Ping always answered, Read
 answered from Status Return Level 1, everything else at level 2; broadcast Ping, Sync Read
 and Bulk Read answered by each servo in turn (ids in order for Ping, the packet's order
 otherwise), each after its Return Delay Time; Fast Sync/Bulk Read answered as one combined,
@@ -24,6 +28,14 @@ if TYPE_CHECKING:
     from armctl.emulator.servo import VirtualServo
 
 
+FACTORY_RESET_ALL = 0xFF  # the option that resets the ID too: ignored when broadcast (X-series FW 42+)
+CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"  # Clear's parameters: 0x01 (turn count), then "DXL" 0x22
+
+
+def _reset_option(params: bytes) -> int:
+    return params[0] if params else FACTORY_RESET_ALL
+
+
 def _word(data: bytes, at: int) -> int:
     return data[at] | data[at + 1] << 8
 
@@ -43,6 +55,11 @@ class InstructionHandler:
             Instruction.REBOOT: self._reboot,
             Instruction.CLEAR: self._clear,
         }
+        # run after the status packet, as a real servo does: it answers with its old ID and baud rate
+        self._after_reply = {
+            Instruction.REBOOT: lambda servo, params: servo.reboot(),
+            Instruction.FACTORY_RESET: lambda servo, params: servo.factory_reset(_reset_option(params)),
+        }
         self._group = {
             Instruction.SYNC_READ: self._sync_read,
             Instruction.FAST_SYNC_READ: self._fast_sync_read,
@@ -52,7 +69,8 @@ class InstructionHandler:
             Instruction.BULK_WRITE: self._bulk_write,
         }
 
-    def handle(self, packet: Packet) -> None:
+    def handle(self, packet: Packet, baudrate: int | None) -> None:
+        """Execute `packet`, sent at `baudrate` [bit/s]: only servos at that Baud Rate hear it."""
         if packet.error is not None:
             return  # a status packet (another device's, or our own echo): servos ignore it
         try:
@@ -60,8 +78,8 @@ class InstructionHandler:
         except ValueError:
             name = f"UNKNOWN_0x{packet.instruction:02X}"
         self.bus.count(name)
-        self.bus.heard(packet.id)
-        servos = self.bus.answering()
+        servos = self.bus.answering(baudrate)
+        self.bus.heard(packet.id, servos)
         if packet.instruction in self._group:
             if packet.id == BROADCAST_ID:
                 self._group[packet.instruction](servos, packet.params)
@@ -76,8 +94,8 @@ class InstructionHandler:
                 error, params, level = action(servo, packet.params, packet.id == BROADCAST_ID)
             if level is not None and servo.status_return_level >= level:
                 self._reply(servo, error, params)
-            if packet.instruction == Instruction.REBOOT and not error:
-                servo.reboot()  # after its status packet, as a real servo does
+            if not error and packet.instruction in self._after_reply:
+                self._after_reply[packet.instruction](servo, packet.params)
 
     def _reply(self, servo: VirtualServo, error: int, params: bytes = b"") -> None:
         self.bus.send(servo.return_delay, status_packet(servo.id, error | servo.alert, params))
@@ -109,18 +127,19 @@ class InstructionHandler:
         return error, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _factory_reset(self, servo, params, broadcast):
-        error = servo.factory_reset(params[0] if params else 0xFF)
-        return error, b"", None if broadcast else StatusReturnLevel.ALL
+        """Checked here, executed after the reply (`_after_reply`)."""
+        option = _reset_option(params)
+        if broadcast and option == FACTORY_RESET_ALL:
+            return ErrorCode.RESULT_FAIL, b"", None  # not executed (every servo would become ID 1); no reply
+        return servo.check_factory_reset(option), b"", None if broadcast else StatusReturnLevel.ALL
 
     def _reboot(self, servo, params, broadcast):
         return ErrorCode.NONE, b"", None if broadcast else StatusReturnLevel.ALL
 
     def _clear(self, servo, params, broadcast):
-        # Clear multi-turn (P1 = 0x01, then "DXL" 0x22): positions here stay within a turn.
-        if params != b"\x01\x44\x58\x4c\x22":
+        if params != CLEAR_MULTI_TURN:
             return ErrorCode.DATA_RANGE, b"", None if broadcast else StatusReturnLevel.ALL
-        error = ErrorCode.RESULT_FAIL if servo.torque_on else ErrorCode.NONE
-        return error, b"", None if broadcast else StatusReturnLevel.ALL
+        return servo.clear_multi_turn(), b"", None if broadcast else StatusReturnLevel.ALL
 
     def _after_write(self, servo: VirtualServo) -> None:
         self.bus.goals_changed()

@@ -33,12 +33,14 @@ import numpy as np
 from armctl.config.arm import ArmSpec
 from armctl.errors import HardwareError
 from armctl.hardware.backend import Backend
+from armctl.dynamixel.baud import baud_rate_value
 from armctl.dynamixel.table import model_named
 from armctl.dynamixel.registers import HardwareErrorBit
 from armctl.dynamixel.codec import BROADCAST_ID, PacketReader
 from armctl.dynamixel.units import ticks_to_radians
 from armctl.emulator.faults import ErrorInjection, Faults, ServoRemoval
 from armctl.emulator.instructions import InstructionHandler
+from armctl.emulator.line import line_speed
 from armctl.emulator.servo import VirtualServo
 
 log = logging.getLogger(__name__)
@@ -81,9 +83,9 @@ class BusServer:
             version = firmware.get(joint.servo.id) if isinstance(firmware, Mapping) else firmware
             servo = VirtualServo(model_named(joint.servo.model), joint.servo.id, offset=joint.servo.offset,
                                  direction=joint.servo.direction, firmware=version)
+            servo.set("Baud_Rate", baud_rate_value(arm.bus.baudrate))  # as `armctl setup` left it
             servo.torque_changed = self._torque_changed
             self.servos.append(servo)
-        self._offsets = np.array([s.offset for s in self.servos])
         self._directions = np.array([s.direction for s in self.servos])
         self._resolution = np.array([s.model.resolution for s in self.servos])
         self._lower = np.array([j.limits[0] for j in arm.joints])
@@ -174,9 +176,10 @@ class BusServer:
         raise KeyError(f"no servo {servo_id} on the bus; ids: {[s.id for s in self.servos]}")
 
     # --- used by the instruction handler ----------------------------------------------
-    def answering(self) -> list[VirtualServo]:
-        """Servos present on the bus, in id order."""
-        return sorted((s for s in self.servos if s.id not in self._removed), key=lambda s: s.id)
+    def answering(self, baudrate: int | None) -> list[VirtualServo]:
+        """Servos present on the bus that hear a client at `baudrate` [bit/s] (their Baud Rate), in id order."""
+        return sorted((s for s in self.servos if s.id not in self._removed and s.baudrate == baudrate),
+                      key=lambda s: s.id)
 
     def count(self, key: str) -> None:
         with self._lock:
@@ -189,10 +192,11 @@ class BusServer:
             if servo.goal_written and servo.torque_on:
                 servo.start_profile(t)
 
-    def heard(self, servo_id: int) -> None:
-        """An instruction packet for `servo_id` (or broadcast) arrived: those servos' Bus Watchdogs restart."""
+    def heard(self, servo_id: int, servos: list[VirtualServo]) -> None:
+        """An instruction packet for `servo_id` (or broadcast) arrived: those of `servos` (the ones
+        that hear its baud rate) restart their Bus Watchdogs."""
         t = self.now()
-        for servo in self.servos:
+        for servo in servos:
             if servo_id in (BROADCAST_ID, servo.id):
                 self._heard[servo] = t
 
@@ -228,9 +232,10 @@ class BusServer:
                         time.sleep(POLL)
                         continue
                     last_byte = time.monotonic()
+                    baudrate = line_speed(self._master)  # the client's, as it sent these bytes
                     reader.feed(data)
                     for packet in reader:
-                        self._handler.handle(packet)
+                        self._handler.handle(packet, baudrate)
                     if reader.crc_failures:
                         with self._lock:
                             self._counts["crc_failures"] += reader.crc_failures
@@ -263,7 +268,8 @@ class BusServer:
     def _setpoints(self, t: float) -> np.ndarray:
         """(n,) the servos' setpoints at bus time `t` [s] as joint angles [rad]."""
         ticks = np.array([servo.setpoint(t) for servo in self.servos])
-        return ticks_to_radians(ticks, offset=self._offsets, direction=self._directions,
+        offsets = np.array([servo.offset for servo in self.servos])  # Clear shifts them by whole turns
+        return ticks_to_radians(ticks, offset=offsets, direction=self._directions,
                                 resolution=self._resolution)
 
     def _run_profiles(self, t: float) -> None:

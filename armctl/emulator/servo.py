@@ -1,12 +1,18 @@
 """The control table of one emulated Dynamixel servo and the rules a real one enforces.
 
 A `VirtualServo` holds the raw bytes of its model's control table and answers reads and
-writes with the Protocol 2.0 error a real X-series servo gives: Access error for read-only
-registers, undefined addresses, and EEPROM while torque is on; Data Range error outside a
-register's fixed range; Data Limit error outside a limit set by another register (Goal
-Position within the position limits in Position Control Mode, Goal Velocity within the
-Velocity Limit, ...); Data Length error for a write covering part of a register. A write
-is all or nothing.
+writes with the Protocol 2.0 error a real X-series servo gives: Access error for a read that
+starts at an undefined address or runs past the table, a write to read-only registers or
+undefined addresses, and EEPROM while torque is on; Data Range error outside a register's
+fixed range or list of values (Operating Mode); Data Limit error outside a limit set by
+another register (Goal Position within the position limits in Position Control Mode, Goal
+Velocity within the Velocity Limit, ...); Data Length error for a write covering part of a
+register. A write is all or nothing. Undefined bytes inside a read read 0.
+
+Indirect Data bytes are views: each reads and writes the byte its Indirect Address points at,
+under that byte's register's rules (a write through them to a read-only register is an Access
+error, a partial one a Data Length error, ...). A pointer at another Indirect Data byte or at
+an undefined address is not followed: the byte reads 0 and refuses writes (Access error).
 
 Motion: a Goal Position written with torque on starts a profile (`armctl.emulator.profile`,
 from Drive Mode, Profile Velocity and Acceleration, re-planned from the present setpoint and its
@@ -21,9 +27,10 @@ from __future__ import annotations
 import logging
 import math
 
+from armctl.dynamixel.baud import BAUD_RATE_VALUES
 from armctl.dynamixel.codec import ALERT, ErrorCode
 from armctl.dynamixel.table import DYNAMIC_LIMITS, ServoModel
-from armctl.dynamixel.registers import EEPROM_END, OperatingMode, Register
+from armctl.dynamixel.registers import OperatingMode, Register
 from armctl.dynamixel.units import (
     REALTIME_TICK_UNIT,
     RETURN_DELAY_UNIT,
@@ -46,6 +53,8 @@ WATCHDOG_EXPIRED = 0xFF  # Bus Watchdog reads -1 (0xFF) once it expired
 TORQUE_ON_BY_GOAL = 0b1000  # Drive Mode bit 3
 POSITION_MODES = (OperatingMode.POSITION, OperatingMode.EXTENDED_POSITION, OperatingMode.CURRENT_BASED_POSITION)
 GOALS = ("Goal_PWM", "Goal_Current", "Goal_Velocity", "Goal_Position")
+# Factory Reset (0x06) option -> the registers it keeps
+_FACTORY_RESET_KEEPS = {0xFF: (), 0x01: ("ID",), 0x02: ("ID", "Baud_Rate")}
 
 
 class VirtualServo:
@@ -61,6 +70,13 @@ class VirtualServo:
         for reg in model.registers.values():
             for a in range(reg.address, reg.address + reg.size):
                 self._owner[a] = reg
+        # name -> (start, end, signed, lowest, highest): get/set run on every poll of the bus
+        self._slots = {r.name: (r.address, r.address + r.size, r.signed, *r.representable)
+                       for r in model.registers.values()}
+        self._indirect = bytearray(self._size)  # 1 where the byte is an Indirect Data view
+        for a in model.indirect:
+            self._indirect[a] = 1
+        self._eeprom = tuple(r.name for r in model.registers.values() if r.area == "EEPROM")
         self.table = bytearray(self._size)
         self.registered: tuple[int, bytes] | None = None  # pending Reg Write
         self.profile = at_rest(0.0, 0.0)  # the setpoint's motion [ticks, bus time]
@@ -74,22 +90,33 @@ class VirtualServo:
     # --- raw access -------------------------------------------------------------------
     def raw(self, name: str) -> bytes:
         """The register's bytes as stored (little-endian)."""
-        reg = self.model.register(name)
-        return bytes(self.table[reg.address: reg.address + reg.size])
+        start, end, _, _, _ = self._slot(name)
+        return bytes(self.table[start:end])
 
     def get(self, name: str) -> int:
-        reg = self.model.register(name)
-        return reg.decode(self.table[reg.address: reg.address + reg.size])
+        start, end, signed, _, _ = self._slot(name)
+        return int.from_bytes(self.table[start:end], "little", signed=signed)
 
     def set(self, name: str, value: int) -> None:
-        """Store a value without the write rules (the servo's own updates)."""
-        reg = self.model.register(name)
-        lo, hi = reg.representable
-        self.table[reg.address: reg.address + reg.size] = reg.encode(min(max(int(value), lo), hi))
+        """Store a value without the write rules (the servo's own updates), clamped to what it can hold."""
+        start, end, signed, lo, hi = self._slot(name)
+        self.table[start:end] = min(max(int(value), lo), hi).to_bytes(end - start, "little", signed=signed)
+
+    def _slot(self, name: str) -> tuple[int, int, bool, int, int]:
+        """(start, end, signed, lowest, highest) of a register's bytes; KeyError naming the registers."""
+        slot = self._slots.get(name)
+        if slot is None:
+            self.model.register(name)  # raises, listing the model's registers
+        return slot
 
     @property
     def id(self) -> int:
         return self.get("ID")
+
+    @property
+    def baudrate(self) -> int:
+        """[bit/s] the rate its Baud Rate (8) selects: the only one it hears."""
+        return BAUD_RATE_VALUES[self.get("Baud_Rate")]
 
     @property
     def return_delay(self) -> float:
@@ -117,50 +144,28 @@ class VirtualServo:
     # --- instructions -----------------------------------------------------------------
     def read(self, address: int, length: int) -> tuple[int, bytes]:
         """(error, data) for a Read of `length` bytes from `address`."""
-        if length < 1 or address < 0 or address + length > self._size:
+        if length < 1 or address < 0 or address + length > self._size or self._owner[address] is None:
             return ErrorCode.ACCESS, b""
-        return ErrorCode.NONE, bytes(self.table[address: address + length])
+        if not any(self._indirect[address: address + length]):
+            return ErrorCode.NONE, bytes(self.table[address: address + length])
+        table, indirect = self.table, self._indirect
+        return ErrorCode.NONE, bytes(table[a] if not indirect[a] else 0 if (p := self._target(a)) is None else table[p]
+                                     for a in range(address, address + length))
 
     def check_write(self, address: int, data: bytes) -> int:
         """The error a Write of `data` at `address` would give (0: it would succeed)."""
-        if not data or address < 0 or address + len(data) > self._size:
-            return ErrorCode.ACCESS
-        end = address + len(data)
-        values = {}
-        for a in range(address, end):
-            reg = self._owner[a]
-            if reg is None:
-                return ErrorCode.ACCESS
-            if reg.address < address or reg.address + reg.size > end:
-                return ErrorCode.DATA_LENGTH
-            if reg.name not in values:
-                values[reg.name] = reg.decode(data[reg.address - address:])
-        for name, value in values.items():
-            reg = self.model.registers[name]
-            if reg.access != "RW" or (reg.area == "EEPROM" and self.torque_on):
-                return ErrorCode.ACCESS
-            if name in GOALS and self.watchdog_expired:
-                return ErrorCode.DATA_RANGE  # Goal registers are locked until Bus Watchdog is written 0
-            lo, hi = reg.range
-            if not lo <= value <= hi:
-                return ErrorCode.DATA_RANGE
-        for name, value in values.items():
-            limits = self._dynamic_limits(name)
-            if limits is not None and not limits[0] <= value <= limits[1]:
-                return ErrorCode.DATA_LIMIT
-        if values.get("Torque_Enable") == 1 and self.get("Hardware_Error_Status") & self.get("Shutdown"):
-            return ErrorCode.RESULT_FAIL  # a shutdown error keeps torque off until reboot
-        return ErrorCode.NONE
+        error, _ = self._checked(address, data)
+        return error
 
     def write(self, address: int, data: bytes) -> int:
         """Apply a Write if the rules allow it; return its error (0: written)."""
-        error = self.check_write(address, data)
+        error, writes = self._checked(address, data)
         if error:
             return error
         was_on = self.torque_on
-        self.table[address: address + len(data)] = data
-        goal = self.model.register("Goal_Position").address
-        new_goal = address <= goal < address + len(data)
+        for p, byte in writes.items():
+            self.table[p] = byte
+        new_goal = self.model.register("Goal_Position").address in writes  # directly or through Indirect Data
         by_goal = new_goal and not was_on and self.get("Drive_Mode") & TORQUE_ON_BY_GOAL
         if by_goal and not self.get("Hardware_Error_Status") & self.get("Shutdown"):
             self.set("Torque_Enable", 1)  # Drive Mode bit 3: a goal turns the torque on and is then followed
@@ -190,23 +195,46 @@ class VirtualServo:
         return self.write(address, data)
 
     def reboot(self) -> None:
-        """RAM back to its defaults; EEPROM and ID kept; hardware errors cleared."""
+        """RAM back to its defaults; EEPROM (ID, Firmware Version, Indirect Addresses) kept; errors cleared."""
         was_on = self.torque_on
-        eeprom = bytes(self.table[:EEPROM_END])
-        self._factory(keep=())
-        self.table[:EEPROM_END] = eeprom  # Firmware Version included
+        self._factory(keep=self._eeprom)
         self.registered = None
         if was_on:
             self._notify_torque()
 
+    def clear_multi_turn(self) -> int:
+        """Clear (0x10) of the turn count: Present Position back into one turn (0..resolution-1).
+
+        Refused with Result Fail while Moving (122) is 1 (e-manual, Protocol 2.0 "Clear"). The
+        joint does not move: the servo's tick origin shifts by whole turns, Goal Position, Position
+        Trajectory and the (finished) profile with it.
+        """
+        if self.get("Moving"):
+            return ErrorCode.RESULT_FAIL
+        resolution = self.model.resolution
+        turns = self.get("Present_Position") // resolution
+        if turns:
+            shift = turns * resolution
+            self.offset -= turns * 2 * math.pi
+            for name in ("Present_Position", "Goal_Position", "Position_Trajectory"):
+                self.set(name, self.get(name) - shift)
+            self.profile = self.profile._replace(
+                pieces=tuple(p._replace(position=p.position - shift) for p in self.profile.pieces))
+        return ErrorCode.NONE
+
+    def check_factory_reset(self, option: int) -> int:
+        """The error a Factory Reset with `option` would give: Data Range for an unknown option,
+        Access while torque is on (0: it would run)."""
+        if option not in _FACTORY_RESET_KEEPS:
+            return ErrorCode.DATA_RANGE
+        return ErrorCode.ACCESS if self.torque_on else ErrorCode.NONE
+
     def factory_reset(self, option: int) -> int:
         """Factory Reset: 0xFF everything, 0x01 all but ID, 0x02 all but ID and Baud Rate."""
-        keep = {0xFF: (), 0x01: ("ID",), 0x02: ("ID", "Baud_Rate")}.get(option)
-        keep = None if keep is None else (*keep, "Firmware_Version")
-        if keep is None or self.torque_on:
-            return ErrorCode.DATA_RANGE if keep is None else ErrorCode.ACCESS
-        self._factory(keep=keep)
-        return ErrorCode.NONE
+        error = self.check_factory_reset(option)
+        if not error:
+            self._factory(keep=(*_FACTORY_RESET_KEEPS[option], "Firmware_Version"))
+        return error
 
     # --- state from and to the motion model -------------------------------------------
     def raise_hardware_error(self, bit: int) -> None:
@@ -306,6 +334,48 @@ class VirtualServo:
         self.set("Moving", abs(raw_velocity) > self.get("Moving_Threshold") or arriving)
 
     # --- internals --------------------------------------------------------------------
+    def _target(self, address: int) -> int | None:
+        """The byte an Indirect Data byte at `address` stands for; None if its pointer is not followed."""
+        pointer = self.model.indirect[address]
+        target = self.table[pointer] | self.table[pointer + 1] << 8
+        if target >= self._size or self._owner[target] is None or self._indirect[target]:
+            return None
+        return target
+
+    def _checked(self, address: int, data: bytes) -> tuple[int, dict[int, int]]:
+        """(error, {table address: byte}) of a Write of `data` at `address`, Indirect Data resolved."""
+        if not data or address < 0 or address + len(data) > self._size:
+            return ErrorCode.ACCESS, {}
+        writes: dict[int, int] = {}
+        for a, byte in zip(range(address, address + len(data)), data):
+            p = self._target(a) if self._indirect[a] else a
+            if p is None or self._owner[p] is None:
+                return ErrorCode.ACCESS, {}
+            writes[p] = byte
+        values: dict[str, int] = {}
+        for p in writes:
+            reg = self._owner[p]
+            if reg.name in values:
+                continue
+            if any(a not in writes for a in range(reg.address, reg.address + reg.size)):
+                return ErrorCode.DATA_LENGTH, {}
+            values[reg.name] = reg.decode(bytes(writes[a] for a in range(reg.address, reg.address + reg.size)))
+        for name, value in values.items():
+            reg = self.model.registers[name]
+            if reg.access != "RW" or (reg.area == "EEPROM" and self.torque_on):
+                return ErrorCode.ACCESS, {}
+            if name in GOALS and self.watchdog_expired:
+                return ErrorCode.DATA_RANGE, {}  # Goal registers are locked until Bus Watchdog is written 0
+            if not reg.accepts(value):
+                return ErrorCode.DATA_RANGE, {}
+        for name, value in values.items():
+            limits = self._dynamic_limits(name)
+            if limits is not None and not limits[0] <= value <= limits[1]:
+                return ErrorCode.DATA_LIMIT, {}
+        if values.get("Torque_Enable") == 1 and self.get("Hardware_Error_Status") & self.get("Shutdown"):
+            return ErrorCode.RESULT_FAIL, {}  # a shutdown error keeps torque off until reboot
+        return ErrorCode.NONE, writes
+
     def _dynamic_limits(self, name: str) -> tuple[int, int] | None:
         bounds = DYNAMIC_LIMITS.get(name)
         if bounds is None or bounds[0].lstrip("-") not in self.model.registers:

@@ -89,7 +89,8 @@ def test_model_table_against_the_emanual():
     for model in MODELS_BY_NAME.values():
         regs = sorted(model.registers.values(), key=lambda r: r.address)
         assert all(a.address + a.size <= b.address for a, b in zip(regs, regs[1:]))  # no overlaps
-        assert all((r.area == "EEPROM") == (r.address < 64) for r in regs)
+        # EEPROM: below 64, and the Indirect Addresses (kept in flash, locked while torque is on)
+        assert all((r.area == "EEPROM") == (r.address < 64 or r.name.startswith("Indirect_Address_")) for r in regs)
         assert model.manual == f"https://emanual.robotis.com/docs/en/dxl/x/{model.name.lower()}/"
     with pytest.raises(KeyError, match=r"XM430-W350 has no register 'Goal_Torque'; it has: Model_Number"):
         xm.register("Goal_Torque")

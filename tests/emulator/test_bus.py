@@ -7,6 +7,7 @@ moves are kept short (a few hundred ms).
 
 import os
 import select
+import termios
 import time
 from pathlib import Path
 
@@ -50,9 +51,18 @@ def wait_for(condition, timeout=2.0):
     return False
 
 
+def open_client(bus, speed=termios.B1000000) -> int:
+    """The bus's pty opened as a raw client at `speed` (the arm's 1 Mbit/s by default)."""
+    fd = os.open(bus.port, os.O_RDWR | os.O_NOCTTY)
+    attrs = termios.tcgetattr(fd)
+    attrs[4] = attrs[5] = speed
+    termios.tcsetattr(fd, termios.TCSANOW, attrs)
+    return fd
+
+
 def raw_exchange(bus, packet: bytes, wait=0.05) -> list:
     """Write bytes to the bus as a client and collect the packets that come back."""
-    fd = os.open(bus.port, os.O_RDWR | os.O_NOCTTY)
+    fd = open_client(bus)
     try:
         os.write(fd, packet)
         data = b""
@@ -239,7 +249,7 @@ def test_byte_stuffing_in_and_out(bus, sdk):
     assert [(p.id, p.error) for p in raw_exchange(bus, write)] == [(1, 0)]
     assert bus.servo(1).get("Goal_Position") == value  # ... and the servo de-stuffed it
     read = instruction_packet(1, Instruction.READ, bytes([GOAL, 0, 4, 0]))
-    fd = os.open(bus.port, os.O_RDWR | os.O_NOCTTY)
+    fd = open_client(bus)
     try:
         os.write(fd, read)
         time.sleep(0.05)
@@ -393,7 +403,7 @@ def test_return_delay_time_is_honoured(bus):
     """Ping round trips at Return Delay Time 0 and 254 (508 us); the minimum drops load noise."""
     servo = bus.servo(1)
     times = {0: [], 254: []}
-    fd = os.open(bus.port, os.O_RDWR | os.O_NOCTTY)
+    fd = open_client(bus)
     try:
         for _ in range(5):
             for units in times:
@@ -443,7 +453,9 @@ def test_fast_bulk_read_with_the_unpatched_sdk(bus, sdk):
 def test_factory_reset_keeps_the_id_when_asked(bus, sdk):
     port, ph = sdk(bus)
     assert ph.write1ByteTxRx(port, 2, 9, 3) == (COMM_SUCCESS, 0)
-    assert ph.factoryReset(port, 2, 0x01) == (COMM_SUCCESS, 0)  # all but the ID
+    assert ph.factoryReset(port, 2, 0x01) == (COMM_SUCCESS, 0)  # all but the ID: the baud rate too
+    assert ph.ping(port, 2)[1] == COMM_RX_TIMEOUT  # it now listens at its factory 57 600 bit/s
+    assert port.setBaudRate(57_600)
     assert ph.read1ByteTxRx(port, 2, 9) == (250, COMM_SUCCESS, 0)
     assert ph.factoryReset(port, 2, 0x07) == (COMM_SUCCESS, DATA_RANGE)  # no such option
 

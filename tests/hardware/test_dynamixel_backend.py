@@ -380,8 +380,8 @@ def test_scan_finds_the_servos_of_armctl_emulate():
         out, err = scan.communicate(timeout=60)
         assert scan.returncode == 0, err
         rows = re.findall(r"^\s*(\d+)\s+(\d+)\s+(\S+)\s+(\d+)\s*$", out, re.MULTILINE)
-        assert sorted({(b, i, m, f) for b, i, m, f in rows}) == \
-            sorted({(b, str(i), "XM430-W350", "45") for b in ("57600", "1000000") for i in (1, 2, 3, 4)})
+        # each servo once, at the arm's 1 Mbit/s: at 57 600 bit/s they hear only noise
+        assert sorted(rows) == [("1000000", str(i), "XM430-W350", "45") for i in (1, 2, 3, 4)]
     finally:
         emulate.terminate()
         emulate.wait(timeout=10)
