@@ -254,7 +254,7 @@ def sdk_rig(arm, port_name: str, fast: bool, stack: ExitStack):
 
 def measure(preset: str, arm, fast: bool, cycles: int = CYCLES, repeats: int = REPEATS) -> dict:
     """Live cycles of armctl and the bare SDK on one emulated bus, then both replayed."""
-    process, port_name = emulate(preset)
+    process, port_name = emulate(preset, "--ideal")
     live, replayable = {}, {}
     try:
         with ExitStack() as stack:
@@ -283,9 +283,10 @@ def measure(preset: str, arm, fast: bool, cycles: int = CYCLES, repeats: int = R
     return live
 
 
-def emulate(preset: str):
+def emulate(preset: str, *options: str):
+    """`armctl emulate --arm preset [options]` in a subprocess; (process, device path)."""
     env = dict(os.environ, PYTHONPATH=str(REPO))
-    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", preset, "--ideal"],
+    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", preset, *options],
                                cwd=REPO, env=env, text=True, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     port = process.stdout.readline().strip()
     if not port.startswith("/dev/"):

@@ -36,11 +36,19 @@ def _check_direction(direction) -> np.ndarray:
     return d
 
 
+def _plain(value, offset, direction) -> bool:
+    """Python numbers and a direction of +1 or -1: numpy's per-call cost (~20x the sums) can be skipped."""
+    return (type(value) in (int, float) and type(offset) in (int, float)
+            and type(direction) is int and direction in (1, -1))
+
+
 def radians_to_ticks(angle, *, offset=0.0, direction=1, resolution: int = TICKS_PER_TURN):
     """Joint angle(s) [rad] -> servo position ticks (rounded to the nearest integer).
 
     angle, offset, direction broadcast together; returns an int for scalars, else an int64 array.
     """
+    if _plain(angle, offset, direction):  # one joint (the virtual bus, every poll): the same sums without numpy
+        return round(resolution / 2 + (offset + direction * angle) * (resolution / (2 * math.pi)))
     d = _check_direction(direction)
     servo = np.asarray(offset, dtype=float) + d * np.asarray(angle, dtype=float)
     ticks = np.rint(resolution / 2 + servo * (resolution / (2 * math.pi))).astype(np.int64)
@@ -52,6 +60,8 @@ def ticks_to_radians(ticks, *, offset=0.0, direction=1, resolution: int = TICKS_
 
     Returns a float for scalars, else a float array.
     """
+    if _plain(ticks, offset, direction):
+        return float(direction * ((ticks - resolution / 2) * (2 * math.pi / resolution) - offset))
     d = _check_direction(direction)
     servo = (np.asarray(ticks, dtype=float) - resolution / 2) * (2 * math.pi / resolution)
     angle = d * (servo - np.asarray(offset, dtype=float))

@@ -32,6 +32,10 @@ FACTORY_RESET_ALL = 0xFF  # the option that resets the ID too: ignored when broa
 CLEAR_MULTI_TURN = b"\x01\x44\x58\x4c\x22"  # Clear's parameters: 0x01 (turn count), then "DXL" 0x22
 
 
+_READS_PRESENT = frozenset({Instruction.READ, Instruction.SYNC_READ, Instruction.BULK_READ,
+                            Instruction.FAST_SYNC_READ, Instruction.FAST_BULK_READ, Instruction.CLEAR})
+
+
 def _reset_option(params: bytes) -> int:
     return params[0] if params else FACTORY_RESET_ALL
 
@@ -68,6 +72,11 @@ class InstructionHandler:
             Instruction.FAST_BULK_READ: self._fast_bulk_read,
             Instruction.BULK_WRITE: self._bulk_write,
         }
+
+    @staticmethod
+    def needs_present(packet: Packet) -> bool:
+        """Whether answering `packet` reads the present registers (they must be fresh)."""
+        return packet.error is None and packet.instruction in _READS_PRESENT
 
     def handle(self, packet: Packet, baudrate: int | None) -> None:
         """Execute `packet`, sent at `baudrate` [bit/s]: only servos at that Baud Rate hear it."""

@@ -9,8 +9,11 @@ servo's profile gives its setpoint to `backend.drive` (the servo firmware's path
 the joint limits: the simulated joint's range is the hard stop), Torque Enable goes to
 `backend.enable/disable`, and `backend.read()` fills the present registers. Overload is raised
 after persistent load at the servo's stall torque; the Bus Watchdog stops a servo that hears
-nothing for its time. Faults (`armctl.emulator.faults`) drop or corrupt replies, add latency,
-remove servos and raise hardware error bits; `stats()` counts what arrived.
+nothing for its time. A servo hears a packet only when the client's line speed
+(`emulator.line`) is its Baud Rate; the servos start at the arm file's `bus.baudrate`.
+Replies due together leave in one write, and a read is answered from present registers at
+most `FRESH` old (`_serve`). Faults (`armctl.emulator.faults`) drop or corrupt replies, add
+latency, remove servos and raise hardware error bits; `stats()` counts what arrived.
 
 The serving thread needs the interpreter lock for every reply, so a server answers on time
 only in a process where no other thread keeps that lock busy: `armctl emulate` runs one in
@@ -20,6 +23,7 @@ a process of its own, and `armctl.emulator.VirtualBus` runs one in a child proce
 from __future__ import annotations
 
 import logging
+import math
 import os
 import select
 import threading
@@ -46,7 +50,8 @@ from armctl.emulator.servo import VirtualServo
 log = logging.getLogger(__name__)
 
 POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
-FRESH = 0.001  # [s] present registers older than this are refreshed before a packet is handled
+FRESH = 0.001  # [s] present registers older than this are refreshed before a packet that reads them
+LEAD = 0.0004  # [s] how long before a steady client's next read the idle bus advances (< FRESH)
 STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
 # |motor torque| at or above this fraction of the stall torque counts as overload: a simulated
 # actuator clamps its force at the stall torque, so "above stall" means "saturated" (a joint
@@ -54,6 +59,31 @@ STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a se
 OVERLOAD_LEVEL = 0.999
 # [s] how often a servo's profile gives its setpoint to the backend (MuJoCo's default timestep)
 SERVO_PERIOD = 0.002
+class ReadCadence:
+    """When a client polling at a steady rate will read next [s, monotonic]: its last read plus
+    the mean of its recent intervals (a control loop reads once a cycle)."""
+
+    SMOOTHING = 0.2  # weight of the newest interval
+    PERIODS = (0.002, 0.1)  # [s] intervals outside this range are not a cycle: start over
+
+    def __init__(self):
+        self.last = self.period = None
+        self.next_read = -math.inf  # unknown
+
+    def read_at(self, t: float) -> None:
+        """A packet that reads present registers arrived at `t` (packets of one burst count once)."""
+        if self.last is not None and t - self.last < self.PERIODS[0] / 2:
+            return
+        interval = None if self.last is None else t - self.last
+        self.last = t
+        if interval is None or not self.PERIODS[0] <= interval <= self.PERIODS[1]:
+            self.period, self.next_read = None, -math.inf
+            return
+        self.period = interval if self.period is None else \
+            self.period + self.SMOOTHING * (interval - self.period)
+        self.next_read = t + self.period
+
+
 class BusServer:
     """Protocol 2.0 servos of `arm` on a pseudo-terminal, served from a background thread.
 
@@ -99,6 +129,7 @@ class BusServer:
         drive = getattr(backend, "drive", None)  # a backend without one gets commands within the limits
         self._drive = drive or (lambda setpoints: backend.command(np.clip(setpoints, self._lower, self._upper)))
         self._counts: Counter[str] = Counter()
+        self._outgoing = bytearray()  # status packets not yet written (`send`, `flush`)
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -201,7 +232,8 @@ class BusServer:
                 self._heard[servo] = t
 
     def send(self, delay: float, packet: bytes) -> None:
-        """Write one status packet after `delay` [s] plus the latency fault; may drop or corrupt it."""
+        """Send one status packet `delay` [s] (plus the latency fault) after the previous one; may drop or
+        corrupt it. Packets due together leave in one write (`flush`): each write wakes the client."""
         if self._rng.random() < self.faults.drop:
             self.count("dropped")
             return
@@ -212,36 +244,62 @@ class BusServer:
             self.count("corrupted")
         wait = delay + self.faults.latency
         if wait > 0:
+            self.flush()
             time.sleep(wait)  # overshoots by ~0.1 ms, but frees the CPU and the GIL for the client
-        os.write(self._master, packet)
+        self._outgoing += packet
+
+    def flush(self) -> None:
+        """Write the status packets sent since the last flush, in one piece."""
+        data = memoryview(self._outgoing)
+        while data:
+            data = data[os.write(self._master, data):]
+        data.release()
+        self._outgoing.clear()
 
     # --- serve loop -------------------------------------------------------------------
     def _serve(self) -> None:
+        """Read packets and answer them.
+
+        A packet that reads present registers gets them fresh (advanced within `FRESH`); other
+        packets do not wait for the backend (a goal's profile starts at the bus time it arrives).
+        An idle bus advances every `POLL`, and `LEAD` before a steady client's next read is due,
+        so that read usually finds the registers fresh and is answered at once.
+        """
         reader = PacketReader()
         last_byte = last_advance = time.monotonic()
+        cadence = ReadCadence()
         try:
             while not self._stop.is_set():
-                ready, _, _ = select.select([self._master], [], [], POLL)
-                if not ready or time.monotonic() - last_advance > FRESH:
-                    self._advance()  # before answering, unless it was done just now
+                timeout = POLL
+                if cadence.next_read - LEAD > last_advance:  # not advanced since the lead-in began
+                    timeout = min(POLL, max(0.0, cadence.next_read - LEAD - time.monotonic()))
+                ready, _, _ = select.select([self._master], [], [], timeout)
+                if not ready:
+                    self._advance()
                     last_advance = time.monotonic()
-                if ready:
-                    try:
-                        data = os.read(self._master, 4096)
-                    except OSError:  # no client has the slave open: EIO on Linux
-                        time.sleep(POLL)
-                        continue
-                    last_byte = time.monotonic()
-                    baudrate = line_speed(self._master)  # the client's, as it sent these bytes
-                    reader.feed(data)
-                    for packet in reader:
-                        self._handler.handle(packet, baudrate)
-                    if reader.crc_failures:
-                        with self._lock:
-                            self._counts["crc_failures"] += reader.crc_failures
-                        reader.crc_failures = 0
-                elif reader.pending and time.monotonic() - last_byte > STALE_PARTIAL:
-                    reader.clear()
+                    if reader.pending and last_advance - last_byte > STALE_PARTIAL:
+                        reader.clear()
+                    continue
+                try:
+                    data = os.read(self._master, 4096)
+                except OSError:  # no client has the slave open: EIO on Linux
+                    time.sleep(POLL)
+                    continue
+                last_byte = time.monotonic()
+                baudrate = line_speed(self._master)  # the client's, as it sent these bytes
+                reader.feed(data)
+                for packet in reader:
+                    if self._handler.needs_present(packet):
+                        cadence.read_at(last_byte)
+                        if time.monotonic() - last_advance > FRESH:
+                            self._advance()
+                            last_advance = time.monotonic()
+                    self._handler.handle(packet, baudrate)
+                    self.flush()
+                if reader.crc_failures:
+                    with self._lock:
+                        self._counts["crc_failures"] += reader.crc_failures
+                    reader.crc_failures = 0
         except Exception as e:  # the thread must not die silently: the client would only see timeouts
             log.exception("virtual bus %s stopped on an error", self.port)
             self.failure = e

@@ -22,3 +22,12 @@ def test_tick_convention_examples():
     assert np.array_equal(radians_to_ticks(np.array([0.0, np.pi])), [2048, 4096])
     with pytest.raises(ValueError, match=r"direction must be \+1 or -1, got 0"):
         radians_to_ticks(0.0, direction=0)
+
+
+@given(st.floats(-1e3, 1e3), st.floats(-4.0, 4.0), st.sampled_from([1, -1]), st.integers(-2_000_000, 2_000_000))
+def test_one_joint_converts_exactly_as_an_array_does(angle, offset, direction, ticks):
+    """The plain-number path (no numpy) gives bit for bit what the broadcasting path gives."""
+    assert radians_to_ticks(angle, offset=offset, direction=direction) == \
+        radians_to_ticks(np.array([angle]), offset=offset, direction=direction)[0]
+    assert ticks_to_radians(ticks, offset=offset, direction=direction) == \
+        ticks_to_radians(np.array([ticks]), offset=offset, direction=direction)[0]

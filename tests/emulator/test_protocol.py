@@ -149,14 +149,16 @@ def test_indirect_data_mirrors_its_targets_both_ways(bus, sdk):
     reader = GroupSyncRead(port, ph, INDIRECT_DATA_1 + 5, 5)
     assert reader.addParam(1)
 
-    def mirrored():
+    def arrived():
         assert reader.txRxPacket() == COMM_SUCCESS
         moving, present = reader.getData(1, INDIRECT_DATA_1 + 5, 1), reader.getData(1, INDIRECT_DATA_1 + 6, 4)
-        assert present == ph.read4ByteTxRx(port, 1, PRESENT)[0] or moving  # same instant unless moving
         return not moving and abs(present - 2500) <= 10
 
-    assert wait_for(mirrored, timeout=10.0)
+    assert wait_for(arrived, timeout=10.0)  # Moving and Present Position, read through Indirect Data 6..10
     assert ph.write2ByteTxRx(port, 1, INDIRECT_ADDRESS_1, 65) == (COMM_SUCCESS, ACCESS)  # locked: torque on
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 0) == (COMM_SUCCESS, 0)  # the ideal servo now stays put
+    assert reader.txRxPacket() == COMM_SUCCESS
+    assert reader.getData(1, INDIRECT_DATA_1 + 6, 4) == ph.read4ByteTxRx(port, 1, PRESENT)[0]
 
 
 def test_indirect_writes_follow_the_targets_rules(bus, sdk):
