@@ -185,7 +185,7 @@ def test_clear_multi_turn(dxl):
     before = to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0])
     ok(ph.clearMultiTurn(port, 4))
     after = to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0])
-    assert 0 <= after < 4096 and (before - after) % 4096 == 0
+    assert 0 <= after < 4096 and abs(before - after - 2 * 4096) <= THRESHOLD  # Moving 0: it may still creep
     ok(ph.write1ByteTxRx(port, 4, TORQUE, 0))
 
 
