@@ -4,12 +4,11 @@ DynamixelSDK's python/tests/protocol2_0/ programs (ping, broadcast_ping, read_wr
 sync_read_write, bulk_read_write, fast_sync_read, fast_bulk_read, indirect_address,
 clear_multi_turn, reboot, factory_reset) are the first thing a user runs on a new bus. Each
 test below does what one of them does, through the real dynamixel-sdk and the real
-`armctl emulate --arm armctl-4 --ideal` in its own process, with the key presses replaced by
-waiting on the servo's registers, and checks the result the e-manual predicts. The ideal
-servos (trapezoidal moves) keep these tests about the protocol: the MuJoCo servos' current and
-overload are the motion model's, tested with it. Servos: ids 1-4,
+`armctl emulate --arm armctl-4` (MuJoCo) in its own process, with the key presses replaced
+by waiting on the servo's registers, and checks the result the e-manual predicts. Servos: ids 1-4,
 XM430-W350 (Model Number 1020, firmware 45), 1 Mbit/s, joint ranges ±150°, ±110°, ±150°, ±145°
-(ticks 341..3755 for ids 1 and 3, 796..3300 for id 2).
+(ticks 341..3755 for ids 1 and 3, 796..3300 for id 2; the table stops a shoulder pitch much
+above 2048, and a joint held against it overloads).
 """
 
 import subprocess
@@ -35,7 +34,7 @@ EXTENDED_POSITION = 4
 
 @pytest.fixture(scope="module")
 def emulate():
-    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4", "--ideal"],
+    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4"],
                                cwd=REPO,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -92,7 +91,7 @@ def test_sync_read_write(dxl):
     for servo_id in (1, 2):
         ok(ph.write1ByteTxRx(port, servo_id, TORQUE, 1))
     writer, reader = GroupSyncWrite(port, ph, GOAL, 4), GroupSyncRead(port, ph, PRESENT, 4)
-    goals = {1: 1500, 2: 2600}
+    goals = {1: 1500, 2: 1600}  # shoulder pitch below 2048 lifts the arm (above it, into the table)
     for servo_id, goal in goals.items():
         assert writer.addParam(servo_id, list(goal.to_bytes(4, "little"))) and reader.addParam(servo_id)
     assert writer.txPacket() == COMM_SUCCESS
