@@ -27,6 +27,7 @@ def test_a_jump_moves_at_the_arm_files_max_velocity():
     with VirtualBus(arm) as bus, DynamixelBackend(arm, bus.port) as backend:
         backend.enable()
         backend.command(target)
+        backend.read()  # the bus takes a goal in after its reply; a read is answered after it has
         planned = bus.servo(1).profile
         cap = math.ceil(arm.joints[0].max_velocity / VELOCITY_UNIT) * VELOCITY_UNIT  # [rad/s] Profile Velocity
         assert planned.kind == ProfileKind.RECTANGULAR
