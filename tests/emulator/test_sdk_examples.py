@@ -180,9 +180,17 @@ def test_clear_multi_turn(dxl):
     assert ph.clearMultiTurn(port, 4) == (COMM_SUCCESS, RESULT_FAIL)  # "while moving": refused
     present = to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0])
     ok(ph.write4ByteTxRx(port, 4, GOAL, present))  # the example's stop: goal = present position
+    positions = []
+
+    def cleared():  # refused (Result Fail) for as long as the settling joint still reads Moving
+        positions.append(to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0]))
+        result = tuple(ph.clearMultiTurn(port, 4))
+        assert result in ((COMM_SUCCESS, 0), (COMM_SUCCESS, RESULT_FAIL)), result
+        return result == (COMM_SUCCESS, 0)
+
     assert wait_for(lambda: ph.read1ByteTxRx(port, 4, MOVING)[0] == 0, timeout=20.0)
-    before = to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0])
-    ok(ph.clearMultiTurn(port, 4))
+    assert wait_for(cleared, timeout=20.0)
+    before = positions[-1]
     after = to_signed32(ph.read4ByteTxRx(port, 4, PRESENT)[0])
     assert 0 <= after < 4096 and abs(before - after - 2 * 4096) <= THRESHOLD  # Moving 0: it may still creep
     ok(ph.write1ByteTxRx(port, 4, TORQUE, 0))
