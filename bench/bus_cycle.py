@@ -299,10 +299,10 @@ def main(argv: list[str] | None = None) -> int:
     quick = "--quick" in (argv or [])
     cycles, repeats = (QUICK_CYCLES, QUICK_REPEATS) if quick else (CYCLES, REPEATS)
     rows = []
-    for preset in PRESETS:
+    for preset in PRESETS[:1] if quick else PRESETS:  # --quick: a smoke run
         arm = load_arm(find_arm(preset))
         n = len(arm.joints)
-        for fast in (True, False):
+        for fast in (True,) if quick else (True, False):
             measured = measure(preset, arm, fast, cycles, repeats)
             ours, peer = measured["armctl"], measured["sdk_peer"]
             minimum = minimum_bytes(n, PRESENT.size, fast)

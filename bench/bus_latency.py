@@ -104,8 +104,9 @@ def measure(ideal: bool, runs: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    runs = QUICK_RUNS if "--quick" in (argv or []) else RUNS
-    rows = [measure(ideal, runs) for ideal in (False, True)]
+    quick = "--quick" in (argv or [])
+    runs = QUICK_RUNS if quick else RUNS
+    rows = [measure(ideal, runs) for ideal in ((True,) if quick else (False, True))]  # --quick: a smoke run
     write_results("bus_latency", rows, quick=runs == QUICK_RUNS, target_p99_ms=TARGET_P99_MS, preset=PRESET, waypoints=WAYPOINTS,
                   rate_hz=RATE, cpus=os.cpu_count())
     print(f"{'backend':<8} {'reply p50':>10} {'p99':>8} {'max':>8} {'round trip p50':>15} {'p99':>8} "

@@ -2,7 +2,7 @@
 
 armctl-4, random reachable shoulder/elbow targets, each segment timed from the limits (so a
 longer file is a longer motion, collision checks included). Reports CPU seconds of loading
-and of `plan()` for N = 1000 and 10 000 (100 and 1000 with --quick) and the growth ratio
+and of `plan()` for N = 1000 and 10 000 (30 and 300 with --quick) and the growth ratio
 (10 for linear growth). Target: 10 000 waypoints planned in at most 10 s, loading included.
 
     python -m bench.plan_scaling [--quick]
@@ -51,9 +51,9 @@ def measure(count: int, folder: Path, arm: Arm) -> tuple[float, float, int]:
 
 def main(argv: list[str] | None = None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="100 and 1000 waypoints")
+    parser.add_argument("--quick", action="store_true", help="30 and 300 waypoints")
     args = parser.parse_args(argv)
-    small = 100 if args.quick else 1000
+    small = 30 if args.quick else 1000
     arm = Arm.from_config(load_arm("armctl-4"))
     plan(load_waypoints(waypoint_file(3, Path(tempfile.mkdtemp()))), arm)  # warm: kernels, the checker
     rows, totals = [], {}

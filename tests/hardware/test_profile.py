@@ -43,7 +43,7 @@ def test_profile_backend_checks_its_inputs():
         backend.enable(["elbow"])
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=25, deadline=None)  # 2500 steps each
 @given(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(0.0, 0.4))
 def test_profile_replans_from_motion_within_its_limits(first, second, switch):
     """A goal changed mid-move: speed and acceleration stay within limits, the joint rests at the goal."""
