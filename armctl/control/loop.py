@@ -231,7 +231,7 @@ class _Cycles:
                     wall_tick = time.monotonic()
             self.overruns += late
             if (k + 1) % self.window == 0:
-                self._watch_overruns(k + 1)
+                self._watch_overruns()
             reading = backend.read()
             mark = time.perf_counter()
             measured = self.measured = reading.position
@@ -246,7 +246,7 @@ class _Cycles:
                 progress.update(k + 1, t)
         self.loop_time += time.perf_counter() - mark
 
-    def _watch_overruns(self, cycles: int) -> None:
+    def _watch_overruns(self) -> None:
         """Warn once, during the run, when more than OVERRUN_SHARE of the last second's cycles overran."""
         recent = self.overruns - self.window_start
         self.window_start = self.overruns

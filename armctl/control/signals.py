@@ -15,6 +15,7 @@ import contextlib
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -34,8 +35,6 @@ class Interrupted(KeyboardInterrupt):
 def stop_on_signals(escape: Callable[[], None]) -> Iterator[None]:
     """Within the block, SIGINT, SIGTERM and SIGHUP stop the run once (see the module's docstring);
     the previous handlers come back after it. Only in the main thread (elsewhere: no change)."""
-    import threading
-
     if threading.current_thread() is not threading.main_thread():
         yield
         return

@@ -56,12 +56,8 @@ def present_angles(device: str, arm) -> np.ndarray:
 def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_and_one_read_a_cycle(tmp_path):
     arm = load_arm(find_arm("armctl-4"))
     stats, log = tmp_path / "stats.json", tmp_path / "run.csv"
-    emulator = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4", "--stats", str(stats)],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-                                stdin=subprocess.DEVNULL)
+    emulator, device = emulated("--stats", str(stats))
     try:
-        device = emulator.stdout.readline().strip()
-        assert device.startswith("/dev/"), emulator.stderr.read()
         run = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", "--port", device, "--hold",
                               "--log", str(log)], capture_output=True, text=True, cwd=REPO, timeout=120,
                              stdin=subprocess.DEVNULL)
