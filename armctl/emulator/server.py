@@ -332,13 +332,20 @@ class BusServer:
 
     def _run_profiles(self, t: float) -> None:
         """Step the backend to bus time `t` [s], giving it the servos' setpoints every SERVO_PERIOD
-        while a profile is under way (one step to `t` when every setpoint rests)."""
-        while self.backend.now() < t:
-            start = self.backend.now()
+        while a profile is under way (one step to `t` when every setpoint rests).
+
+        A backend may stop a hair short of `t` (a clock within its step tolerance counts as
+        there): the loop ends when a step makes no progress, or it would spin forever."""
+        start = self.backend.now()
+        while start < t:
             moving = any(servo.torque_on and servo.profile.ongoing(start) for servo in self.servos)
             step = min(start + SERVO_PERIOD, t) if moving else t
             self._drive(self._setpoints(step))
             self.backend.wait_until(step)
+            reached = self.backend.now()
+            if reached <= start:  # `t` is within the backend's step tolerance (MuJoCo: 1e-6 timestep)
+                break
+            start = reached
 
     def _sync_present(self) -> None:
         state = self.backend.read()

@@ -399,6 +399,27 @@ def test_mujoco_backed_servo_moves_toward_goal(sdk):
         assert bus.backend.now() == pytest.approx(bus.now(), abs=0.1)  # the simulation follows the wall clock
 
 
+def test_mujoco_backed_bus_advances_to_a_time_within_the_step_tolerance():
+    """MuJoCo counts a clock within 1e-6 timestep below a target as there and takes no step; the
+    bus must still finish advancing (it once spun forever there and went silent mid-suite)."""
+    import threading
+
+    from armctl.emulator.server import BusServer
+    from armctl.hardware.mujoco.backend import MujocoBackend
+
+    arm = load_arm(find_arm("armctl-4"))
+    backend = MujocoBackend(arm)
+    bus = BusServer(arm, backend=backend)  # not started: this thread advances it
+    with backend:
+        backend.wait_until(0.1)
+        target = backend.now() + 1e-9 * backend.model.opt.timestep
+        advancing = threading.Thread(target=bus._run_profiles, args=(target,), daemon=True)
+        advancing.start()
+        advancing.join(timeout=30.0)
+        assert not advancing.is_alive()
+        assert backend.now() == pytest.approx(target, abs=1e-6 * backend.model.opt.timestep)
+
+
 def test_return_delay_time_is_honoured(bus):
     """Ping round trips at Return Delay Time 0 and 254 (508 us); the minimum drops load noise."""
     servo = bus.servo(1)
