@@ -54,6 +54,20 @@ def load_job(waypoints: str, arm_override: str | None):
                                         f"{problem.file}: {problem.message}")) from None
 
 
+def load_arm_option(arm: str):
+    """The ArmSpec an `--arm` option names (a file or a preset); ConfigError otherwise."""
+    return load_arm(find_arm(arm))
+
+
+def add_bus_arguments(parser, *, port_required: bool = True) -> None:
+    """--arm, --port, --baud of the commands that talk to an arm's servos as they are."""
+    parser.add_argument("--arm", required=True, help="arm file or preset")
+    parser.add_argument("--port", required=port_required, metavar="DEV",
+                        help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0"
+                             + ("" if port_required else " (default: the simulation)"))
+    parser.add_argument("--baud", type=int, metavar="N", help="bus baud rate (default: the arm file's)")
+
+
 def check_output_path(option: str, path: str | None) -> None:
     """InputError unless `path` (an output file of `option`) can be written: checked before any work."""
     if path is None:

@@ -1,7 +1,12 @@
-"""`armctl run WAYPOINTS`: plan, then execute in simulation (default) or on servos (--port)."""
+"""`armctl run WAYPOINTS`: plan, then execute in simulation (default) or on servos (--port).
+
+`execute` is the one path from a plan to a moved arm (backend, signals, the present pose, the
+control loop with its safe stop and torque policy, the summary, the log), shared with `armctl move`.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -24,6 +29,14 @@ HELP = "plan and execute a waypoint file: in MuJoCo simulation by default, on Dy
 def add_arguments(parser) -> None:
     parser.add_argument("waypoints", metavar="WAYPOINTS", help="waypoint file, or a demo name (e.g. wave)")
     parser.add_argument("--arm", help="arm file or preset (overrides the waypoint file's `arm:`)")
+    parser.add_argument("--hold", action="store_true", help="keep torque on at the end (default: torque off)")
+    parser.add_argument("--end-pose", metavar="NAME", help="after the last waypoint go to this pose of the arm file "
+                                                           "(e.g. rest), then apply the torque policy")
+    add_execution_arguments(parser)
+
+
+def add_execution_arguments(parser) -> None:
+    """The options of every command that moves the arm through the control loop (`run`, `move`)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--sim", action="store_true", help="run in MuJoCo simulation (the default)")
     where.add_argument("--port", metavar="DEV", help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0")
@@ -33,7 +46,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
     parser.add_argument("--viewer", action="store_true", help="show the MuJoCo viewer (needs a display)")
     parser.add_argument("--snapshot", metavar="PNG", help="render the final pose offscreen (simulation)")
-    parser.add_argument("--hold", action="store_true", help="keep torque on at the end (default: torque off)")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="F",
+                        help="0 < F <= 1: every segment takes 1/F as long (default 1; try 0.25 on a new arm)")
     parser.add_argument("--tracking-error", type=float, default=15.0, metavar="DEG",
                         help="fault when |command - measured| of a joint stays above this (default 15)")
     parser.add_argument("--tracking-time", type=float, default=0.2, metavar="S",
@@ -62,6 +76,8 @@ def check_options(args) -> None:
     """InputError naming the option, in the user's units, for any option out of range; before any work."""
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise InputError(f"--rate {args.rate:g}: expected a positive number of Hz")
+    if not (math.isfinite(args.speed) and 0 < args.speed <= 1):
+        raise InputError(f"--speed {args.speed:g}: expected a fraction 0 < F <= 1 (0.5: every segment twice as long)")
     if not args.port and args.rate > MAX_SIM_RATE:
         raise InputError(f"--rate {args.rate:g}: the simulation runs at most {MAX_SIM_RATE:g} Hz")
     for option, value, unit in (("--tracking-error", args.tracking_error, "degrees"),
@@ -126,20 +142,55 @@ def _apply_faults(backend, faults) -> None:
 
 @says_when_compiling
 def run(args) -> int:
-    from armctl.control.loop import SafetyLimits
-    from armctl.control.loop import run as execute
     from armctl.kinematics.arm import Arm
     from armctl.planning.planner import plan
-    from armctl.control.progress import progress_for
 
     setup_logging(args.verbose)
-    if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
-    try:  # everything that can be refused is refused here, before a backend exists
+    try:  # the files and the plan are refused here, before a backend exists
         check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
+        if args.end_pose:
+            job = dataclasses.replace(job, waypoints=(*job.waypoints, pose_waypoint(spec, args.end_pose,
+                                                                                    len(job.waypoints), "--end-pose")))
         arm = Arm.from_config(spec)
         planned = plan(job, arm)
+    except (ArmctlError, ValueError) as e:
+        return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
+
+    def from_present(present: np.ndarray):
+        if np.max(np.abs(present - planned.keyframes[0].angles)) <= 1e-6:
+            return planned
+        lead = plan(job, arm, start=present)  # begin with a move from where the arm is
+        print(f"the arm is not at {job.waypoints[0].label}: a {lead.keyframes[1].time / args.speed:.2f} s move "
+              f"from where it is comes first ({lead.duration / args.speed:.2f} s in all)")
+        return lead
+
+    return execute(args, spec, arm, from_present, job.path.name)
+
+
+def pose_waypoint(spec, name: str, index: int, option: str, duration: float | None = None):
+    """A waypoint at the arm file's pose `name` (joints it does not name keep their angle);
+    InputError naming the `option` (--end-pose, --pose) and the poses when the arm has none so called."""
+    from armctl.config.waypoints import Waypoint
+
+    try:
+        angles = spec.pose(name)
+    except KeyError as e:
+        raise InputError(f"{option} {name}: {e.args[0]}") from None
+    return Waypoint(index, f"pose {name}", None, joints=angles, duration=duration)
+
+
+def execute(args, spec, arm, plan_from, title: str) -> int:
+    """Connect the backend `args` ask for, plan with `plan_from(present angles (n,) [rad]) -> Plan`
+    (slowed by --speed), run it through the control loop; print the summary. The exit code.
+    A simulation starts at the arm's `home` pose."""
+    from armctl.control.loop import SafetyLimits
+    from armctl.control.loop import run as loop_run
+    from armctl.control.progress import progress_for
+
+    if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
+        os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
+    try:  # everything else that can be refused is refused here, before a backend exists (options: the caller)
         faults = _rehearsed_faults(args, spec.joint_names)
         if faults and args.port:
             raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
@@ -169,15 +220,17 @@ def run(args) -> int:
             return EXIT_FAULT
         try:
             _apply_faults(backend, faults)
-            present = np.asarray(backend.read().position, dtype=float)
-            if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
-                planned = plan(job, arm, start=present)  # begin with a move from where the arm is
-            summary = execute(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
-                              limits=limits, progress=progress_for(sys.stdout, planned.duration))
+            if not args.port:
+                backend.set_positions(home_angles(spec))
+            planned = plan_from(np.asarray(backend.read().position, dtype=float))
+            if args.speed != 1.0:
+                planned = planned.slowed(args.speed)
+            summary = loop_run(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
+                               limits=limits, progress=progress_for(sys.stdout, planned.duration))
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
             return _stopped(e, args, spec)
-    print(f"{job.path.name} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
+    print(f"{title} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
     if args.snapshot:
         try:
@@ -187,6 +240,12 @@ def run(args) -> int:
             return EXIT_FAULT
         print(f"wrote {args.snapshot}")
     return EXIT_OK
+
+
+def home_angles(spec) -> np.ndarray:
+    """(n,) [rad] the arm's `home` pose (joints it does not name at 0)."""
+    home = spec.pose("home")
+    return np.array([home.get(name, 0.0) for name in spec.joint_names])
 
 
 def _stopped(error: BaseException, args, spec) -> int:

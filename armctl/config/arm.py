@@ -26,6 +26,8 @@ SERVO_IDS = (0, MAX_ID)  # Protocol 2.0 ids; 253 is reserved, 254 is broadcast
 PROTOCOLS = (2.0,)  # armctl speaks Dynamixel Protocol 2.0 only
 DEFAULT_MAX_ACCELERATION = 20.0  # [rad/s^2] when the arm file gives none
 DEFAULT_LINK_RADIUS = 0.012  # [m] a link capsule's radius when the arm file gives none
+HOME = "home"  # the pose every arm has: all joints at 0 unless the arm file says otherwise
+REST = "rest"  # where the arm can be let go without falling: no default (the presets give one)
 
 
 class AngleUnit(NamedTuple):
@@ -120,6 +122,21 @@ def check_travel(limits: tuple[float, float], servo: ServoSpec, unit: AngleUnit 
             f"expected limits the servo can reach (ticks {low}..{high}), got "
             f"[{unit.show(limits[0])}, {unit.show(limits[1])}] -> ticks {ticks[0]}..{ticks[1]} "
             f"with offset {unit.show(servo.offset)}, direction {servo.direction}")
+
+
+def check_pose_angle(joint: str, angle: float, arm: ArmSpec, unit: AngleUnit = RADIAN) -> None:
+    """A pose's angle [rad] of `joint` must be within that joint's limits."""
+    if joint not in arm.joint_names:
+        raise ValueError(f"expected a joint of the arm ({', '.join(arm.joint_names)}), got {joint!r}")
+    check_within(angle, arm.joint(joint).limits, unit)
+
+
+def check_within(angle: float, limits: tuple[float, float], unit: AngleUnit = RADIAN) -> None:
+    """An angle [rad] must be within `limits` [rad]."""
+    lower, upper = limits
+    if not lower <= angle <= upper:
+        raise ValueError(f"expected an angle within the limits [{unit.show(lower)}, {unit.show(upper)}], "
+                         f"got {unit.show(angle)}")
 
 
 def _show_vector(v) -> str:
@@ -288,14 +305,22 @@ class ArmSpec(_ValueEquality):
     link_radius: float = DEFAULT_LINK_RADIUS  # [m] of the capsule from each joint to the next
     clearance: float | None = None  # [m] kept from table, self and obstacles; None: the default
     obstacles: tuple = ()  # config.obstacles.Obstacle, declared in the arm file
+    # named poses: ((name, ((joint, angle [rad]), ...)), ...); a pose may name some joints only
+    poses: tuple[tuple[str, tuple[tuple[str, float], ...]], ...] = ()
+    units: AngleUnit = RADIAN  # the unit the file wrote its angles in (how commands show them)
 
     def __post_init__(self):
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "tool", _frozen_vector(self.tool, 3, "tool"))
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
+        object.__setattr__(self, "poses", tuple((name, tuple((j, float(a)) for j, a in dict(angles).items()))
+                                                for name, angles in dict(self.poses).items()))
         _apply("link_radius", check_link_radius, self.link_radius)
         if not self.joints:
             raise ValueError("joints: expected at least one joint")
+        for name, angles in self.poses:
+            for joint, angle in angles:
+                _apply(f"poses.{name}.{joint}", check_pose_angle, joint, angle, self)
         entries = [ChainEntry(j.name, j.group, j.servo.id, j.servo.model) for j in self.joints]
         problems = chain_problems(entries, self.bus.baudrate)
         if problems:
@@ -333,6 +358,22 @@ class ArmSpec(_ValueEquality):
         for joint in self.joints:
             out.setdefault(joint.group, []).append(joint)
         return {name: tuple(joints) for name, joints in out.items()}
+
+    @property
+    def pose_names(self) -> tuple[str, ...]:
+        """The named poses: `home` first, then the file's in its order."""
+        return (HOME, *(name for name, _ in self.poses if name != HOME))
+
+    def pose(self, name: str) -> dict[str, float]:
+        """Joint -> angle [rad] of the pose `name` (`home`: every joint at 0 unless the file says);
+        KeyError listing the poses otherwise."""
+        angles = dict(self.poses).get(name)
+        if angles is not None:
+            return dict(angles)
+        if name == HOME:
+            return {joint: 0.0 for joint in self.joint_names}
+        raise KeyError(f"arm {self.name} has no pose {name!r}; it has: {', '.join(self.pose_names)}"
+                       + ("" if name != REST else f" (add `{REST}:` under `poses:` in the arm file)"))
 
     def joint(self, name: str) -> JointSpec:
         """The joint called `name`; KeyError listing the joint names otherwise."""

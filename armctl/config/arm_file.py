@@ -15,7 +15,7 @@ from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GR
                                AngleUnit, ArmSpec, BusSpec, ChainEntry, JointSpec, ServoSpec,
                                chain_problems, check_axis, check_choice, check_direction,
                                check_limits, check_link_radius, check_positive, check_servo_id, check_speed,
-                               check_travel)
+                               check_travel, check_within)
 from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
                                     choice, integer, number, numbers, read_yaml, sequence, text)
@@ -110,18 +110,53 @@ def _read_arm(root: Node, problems: Problems, path: Path) -> ArmSpec | None:
     link_radius = top.optional("link_radius", checked(number, check_link_radius), DEFAULT_LINK_RADIUS)
     clearance = read_clearance(top.get("clearance", required=False), problems)
     obstacles = read_obstacles(top.get("obstacles", required=False), unit or _FILE_UNITS, problems)
+    poses_node = top.get("poses", required=False)
     top.finish()
 
     for problem in chain_problems([entry for _, entry, _ in read], baudrate):
         problems.add(read[problem.joint][2].get(problem.field), problem.message,
                      field=f"{items[problem.joint].path}.{problem.field}")
     joints = [joint for joint, _, _ in read]
+    poses = _read_poses(poses_node, problems, unit, joints)
     if len(problems) or not _valid(name, description, bus, torque_off, tool, link_radius, clearance) \
             or None in joints:
         return None
     return ArmSpec(name=name, joints=tuple(joints), tool=tool, bus=bus, source=path,
                    description=description, torque_off_on_exit=torque_off, link_radius=link_radius,
-                   clearance=clearance, obstacles=obstacles)
+                   clearance=clearance, obstacles=obstacles, poses=poses, units=unit)
+
+
+def _read_poses(node: Node | None, problems: Problems, unit: AngleUnit | None,
+                joints: list[JointSpec | None]) -> dict[str, dict[str, float]]:
+    """`poses:` NAME -> {JOINT: ANGLE} in the file's unit -> radians; each angle within its joint's
+    limits (checked where the joint itself was read without problems)."""
+    poses: dict[str, dict[str, float]] = {}
+    top = Mapping.of(node, problems)
+    if top is None:
+        return poses
+    known = {joint.name: joint for joint in joints if joint is not None}
+    shown = unit or _FILE_UNITS
+    for pose_name in top.keys():
+        pose = Mapping.of(top.get(pose_name, required=True), problems)
+        if pose is None:
+            continue
+        angles = {}
+        for joint_name in pose.keys():
+            where = pose.where(joint_name)
+            angle = pose.required(joint_name, _in_radians(number, shown))
+            if angle is INVALID:
+                continue
+            joint = known.get(joint_name)
+            if joint is None:
+                if len(known) == len(joints):  # every joint was read: the name is wrong, not the joint
+                    problems.add(where, f"expected a joint of the arm ({', '.join(known)}), got {joint_name!r}")
+                continue
+            if unit is not None and problems.check(where, check_within, angle, joint.limits, unit):
+                angles[joint_name] = angle
+        if not pose.keys():
+            problems.add(pose.node, "expected at least one JOINT: ANGLE")
+        poses[pose_name] = angles
+    return poses
 
 
 def _read_bus(node: Node | None, problems: Problems) -> tuple[BusSpec | Any, int | None]:

@@ -61,6 +61,7 @@ class Waypoint:
     line: int | None
     groups: dict[str, GroupTarget] = field(default_factory=dict)
     tool: ToolTarget | None = None
+    joints: dict[str, float] = field(default_factory=dict)  # [rad] joint angles; the others keep theirs
     time: float | None = None  # absolute [s]
     duration: float | None = None  # [s] after the previous waypoint
     hold: float = 0.0  # [s] stay this long after arriving

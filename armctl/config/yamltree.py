@@ -390,6 +390,10 @@ class Mapping:
             self.problems.add(self.node, "required key is missing", field=self._path(key))
         return found
 
+    def keys(self) -> tuple[str, ...]:
+        """The keys the mapping gives, in file order (for mappings whose keys are names, not a schema)."""
+        return tuple(self._values)
+
     def where(self, key: str) -> Node | None:
         """The value node under `key` (None if absent), for problems found after reading."""
         return self._values.get(key)

@@ -15,6 +15,7 @@ itself, the obstacles of the arm and waypoint files, within their clearance).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Sequence
@@ -141,6 +142,16 @@ class Plan:
     def _keyframe_orientations(self, name: str) -> np.ndarray:
         return self._keyframe_orientations_by_group[name]
 
+    def slowed(self, speed: float) -> Plan:
+        """The same motion with every segment 1/speed as long (0 < speed <= 1): the same poses and
+        checked joint path, every joint speed times `speed`, accelerations times speed²."""
+        if not (math.isfinite(speed) and 0 < speed <= 1):
+            raise PlanningError(f"speed: expected a fraction 0 < F <= 1, got {speed!r}")
+        keyframes = [dataclasses.replace(k, time=k.time / speed) for k in self.keyframes]
+        slowed = _build(self.arm, keyframes, self.interpolation)
+        slowed.check_times, slowed.check_angles = self.check_times / speed, self.check_angles
+        return slowed
+
 
 def _pointing_quaternion(path: DirectionPath, keyframe_q: np.ndarray, t: np.ndarray) -> np.ndarray:
     """An orientation that points along the direction path: the keyframe's, swung by the
@@ -172,6 +183,14 @@ def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanO
     try:
         if waypoint.tool is not None:
             return _resolve_tool(waypoint, arm, previous, where, problems, checker)
+        unknown = [name for name in waypoint.joints if name not in arm.joint_names]
+        if unknown:
+            _fail(problems, where, waypoint, f"the arm {arm.spec.name} has no joint {', '.join(unknown)} "
+                                             f"(joints: {', '.join(arm.joint_names)})")
+            return angles
+        for name, angle in waypoint.joints.items():
+            angles[arm.joint_names.index(name)] = angle
+        arm.check_limits(angles)
         for name, target in waypoint.groups.items():
             group = arm.groups.get(name)
             if group is None:
@@ -200,7 +219,8 @@ def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanO
     except PlanningError as e:  # JointLimitError and layouts IK cannot solve
         _fail(problems, where, waypoint, str(e))
     else:
-        contacts = checker.contacts(angles) if waypoint.groups else []  # a hold alone: checked before
+        moved = waypoint.groups or waypoint.joints
+        contacts = checker.contacts(angles) if moved else []  # a hold alone: checked before
         if contacts:
             _fail(problems, where, waypoint, f"this pose collides: {checker.describe(contacts[0])}")
     return angles
@@ -272,7 +292,8 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
     """Plan the motion through `waypoints`; PlanningError lists every problem, by waypoint.
 
     start: (n,) joint angles [rad] the arm is at; when it differs from the first waypoint a
-    lead-in segment timed from the limits comes first. Default: the first waypoint itself.
+    lead-in segment comes first, timed by the first waypoint's `duration` or else from the limits
+    (it may leave contacts the start pose is in, not deepen them). Default: the first waypoint itself.
     """
     obstacles, clearance = arm.spec.obstacles, arm.spec.clearance
     if isinstance(waypoints, WaypointFile):
@@ -310,7 +331,7 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
                                   only.easing, only.waypoint))
     for _ in range(options.stretch_rounds):
         _check_duration(keyframes, where)
-        result = _build(arm, keyframes, interpolation, easing)
+        result = _build(arm, keyframes, interpolation)
         stretched = _check(result, options, located, problems)
         if problems:
             raise PlanningError("\n".join(problems))
@@ -362,11 +383,13 @@ def _timed_keyframes(items, targets, arm: Arm, start, easing: str, options: Plan
         add("start", 0.0, origin, "start")
         rest = [(first, targets[0])] + rest
         lead = 0.0
-    else:  # the first waypoint is the file's time 0; a move from elsewhere comes before it
-        lead = _auto_duration(arm, targets[0] - origin, easing, options) if moves else 0.0
+    else:  # the first waypoint is the file's time 0; a move from elsewhere comes before it, taking the
+        # first waypoint's `duration` if it has one (the time after the "previous" pose: the start)
+        timed = moves and first.duration is not None
+        lead = first.duration if timed else _auto_duration(arm, targets[0] - origin, easing, options) if moves else 0.0
         if moves:
             add("start", 0.0, origin, "start")
-        add(first.name, lead, targets[0], "limits" if moves else "file", first)
+        add(first.name, lead, targets[0], "file" if timed or not moves else "limits", first)
         if first.hold:
             add(f"{first.name} (hold)", lead + first.hold, targets[0], "hold", first)
     for wp, angles in rest:
@@ -389,7 +412,7 @@ def _timed_keyframes(items, targets, arm: Arm, start, easing: str, options: Plan
     return frames
 
 
-def _build(arm: Arm, keyframes: list[Keyframe], interpolation: str, easing: str) -> Plan:
+def _build(arm: Arm, keyframes: list[Keyframe], interpolation: str) -> Plan:
     """Per-group paths through the keyframes, each on its group's own manifold."""
     times = np.array([k.time for k in keyframes])
     angles = np.stack([k.angles for k in keyframes])

@@ -45,3 +45,7 @@ joints:                             # chain order, base first
     max_acceleration: 720           # °/s²
     servo: {id: 4, model: XM430-W350, offset: 0, direction: 1}
 tool: [0.16, 0, 0]                  # tool point 16 cm out along the forearm [m]
+poses:                              # named poses (`armctl move --pose NAME`, `run --end-pose NAME`)
+  home: {shoulder_yaw: 0, shoulder_pitch: 0, shoulder_roll: 0, elbow_pitch: 0}   # the arm straight out
+  # upper arm 5° short of upright, forearm folded back down along it: balanced, let go it stays
+  rest: {shoulder_yaw: 0, shoulder_pitch: -85, shoulder_roll: 0, elbow_pitch: 140}

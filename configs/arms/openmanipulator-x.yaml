@@ -53,3 +53,6 @@ joints:                             # chain order, base first
     max_velocity: 4.8               # [U] [rad/s]
     servo: {id: 14, model: XM430-W350, offset: 0, direction: 1}
 tool: [0.126, 0, 0]                 # [U] end_effector_joint origin in link5 (the wrist link) [m]
+poses:                              # named poses (`armctl move --pose NAME`, `run --end-pose NAME`) [rad]
+  # the upper arm tipped back and the forearm folded down onto it, near their stops: let go it stays
+  rest: {waist_yaw: 0, shoulder_pitch: -1.45, elbow_pitch: 1.35, wrist_pitch: 0}

@@ -29,7 +29,8 @@ from armctl.config.arm import ArmSpec, JointSpec
 from armctl.errors import HardwareError, InputError
 from armctl.hardware.backend import BackendBase, JointState
 from armctl.hardware.dynamixel.bus import DynamixelBus, check_latency_timer
-from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, MODELS_BY_NUMBER, ServoModel
+from armctl.hardware.dynamixel.servos import ServoInfo, fast_sync_read_usable, identified, rebooted
+from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, ServoModel
 from armctl.dynamixel.registers import Block, OperatingMode, Register, decode_hardware_error
 from armctl.dynamixel.units import (
     RETURN_DELAY_UNIT,
@@ -42,16 +43,6 @@ log = logging.getLogger(__name__)
 
 RETURN_DELAY_LSB_US = RETURN_DELAY_UNIT / 1e-6  # 2 [us] per LSB of Return_Delay_Time
 MAX_RETURN_DELAY_US = COMMON_REGISTERS["Return_Delay_Time"].range[1] * RETURN_DELAY_LSB_US  # 508 [us]
-_REBOOT_TIMEOUT = 2.0  # [s] for a rebooted servo to answer again
-
-
-class ServoInfo(NamedTuple):
-    """A servo as connect found it."""
-
-    id: int
-    joint: str
-    model: ServoModel
-    firmware: int
 
 
 class ServoStatus(NamedTuple):
@@ -184,7 +175,7 @@ class DynamixelBackend(BackendBase):
             self.latency_timer_ms = check_latency_timer(self._bus.port_name)
             self.servos = tuple(self._identify(j, m) for j, m in zip(self.arm.joints, self._models))
             if self._fast_choice is None:
-                self.fast_sync_read = all(s.firmware >= s.model.fast_sync_read_firmware for s in self.servos)
+                self.fast_sync_read = fast_sync_read_usable(self.servos)
             else:
                 self.fast_sync_read = self._fast_choice
             if not self.fast_sync_read:
@@ -204,15 +195,9 @@ class DynamixelBackend(BackendBase):
             raise
 
     def _identify(self, joint: JointSpec, expected: ServoModel) -> ServoInfo:
-        servo_id = joint.servo.id
-        number = self._bus.ping(servo_id)
-        self._reachable.append(servo_id)
-        if number != expected.number:
-            found = MODELS_BY_NUMBER.get(number)
-            reported = f"{found.name} (model {number})" if found else f"model {number}, unknown to armctl"
-            raise HardwareError(f"servo {servo_id}: arm file says {expected.name}, bus reports {reported}; "
-                                f"fix joint {joint.name}'s servo model or id in the arm file")
-        return ServoInfo(servo_id, joint.name, expected, self._bus.firmware(servo_id))
+        number = self._bus.ping(joint.servo.id)
+        self._reachable.append(joint.servo.id)
+        return identified(self._bus, joint, number)
 
     def _configure(self, servo: ServoInfo, joint: JointSpec) -> None:
         bus, reg, sid = self._bus, servo.model.register, servo.id
@@ -285,12 +270,7 @@ class DynamixelBackend(BackendBase):
         i = self._ids.index(servo_id) if servo_id in self._ids else None
         if i is None:
             raise InputError(f"servo {servo_id} is not in the arm; ids: {', '.join(map(str, self._ids))}")
-        self._bus.reboot(servo_id)
-        deadline = time.monotonic() + _REBOOT_TIMEOUT
-        while self._bus.find_silent([servo_id], tries=1) is not None:
-            if time.monotonic() > deadline:
-                raise HardwareError(f"{self._bus.servo(servo_id)}: no answer {_REBOOT_TIMEOUT} s after reboot")
-            time.sleep(0.01)
+        rebooted(self._bus, servo_id)
         self._configure(self.servos[i], self.arm.joints[i])
 
     # --- the control cycle --------------------------------------------------------------

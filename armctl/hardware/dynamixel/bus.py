@@ -192,8 +192,9 @@ class DynamixelBus:
         model, _ = self.transact("ping", servo_id, lambda: self.handler.ping(self.port, servo_id))
         return model
 
-    def read(self, servo_id: int, register: Register) -> int:
-        """One register's value (sign-extended where the register is signed)."""
+    def read(self, servo_id: int, register: Register, *, raise_alerts: bool = True) -> int:
+        """One register's value (sign-extended where the register is signed); a status packet's alert
+        bit raises the servo's hardware error (ServoError) unless `raise_alerts` is False."""
         ph, port, address, size = self.handler, self.port, register.address, register.size
 
         def call():
@@ -203,7 +204,7 @@ class DynamixelBus:
             return data, result, error
 
         data, error = self.transact(f"reading {register.name}", servo_id, call)
-        self.check_error(servo_id, error, f"reading {register.name}")
+        self.check_error(servo_id, error if raise_alerts else error_number(error), f"reading {register.name}")
         return register.decode(bytes(data))
 
     def write(self, servo_id: int, register: Register, value: int) -> None:
@@ -275,12 +276,13 @@ class DynamixelBus:
     def raise_hardware_error(self, servo_id: int, status: int | None = None) -> None:
         """Read Hardware_Error_Status (unless given) and raise ServoError with the named bits."""
         if status is None:
-            def call():
-                return self.handler.read1ByteTxRx(self.port, servo_id, HARDWARE_ERROR_STATUS.address)
-
-            status, _ = self.transact("reading Hardware_Error_Status", servo_id, call)
+            status = self.hardware_error_status(servo_id)
         bits, message = describe_hardware_error(status)
         raise ServoError(f"{self.servo(servo_id)}: {message}", servo_id, bits)
+
+    def hardware_error_status(self, servo_id: int) -> int:
+        """Hardware_Error_Status (70) of a servo, raw (its status packet's alert bit is expected, not raised)."""
+        return self.read(servo_id, HARDWARE_ERROR_STATUS, raise_alerts=False)
 
     def sync_reader(self, block: Block, ids: Iterable[int], fast: bool) -> SyncReader:
         """A (Fast) Sync Read of `block` from the servos `ids`."""
@@ -290,8 +292,11 @@ class DynamixelBus:
         """A Sync Write of `block`."""
         return GroupSyncWrite(self.port, self.handler, block.address, block.size)
 
-    def sync_read(self, reader: SyncReader, what: str) -> None:
-        """One sync read with retries; on persistent failure name the servo that is missing."""
+    def sync_read(self, reader: SyncReader, what: str, *, raise_alerts: bool = True) -> None:
+        """One sync read with retries; on persistent failure name the servo that is missing.
+
+        A status packet's error raises (HardwareError); its alert bit raises the servo's named hardware
+        error (ServoError) unless `raise_alerts` is False: then the caller reads `reader.errors` itself."""
         try:
             self.transact(what, None, lambda: (None, reader.read(), 0))
         except HardwareError as e:
@@ -303,7 +308,7 @@ class DynamixelBus:
             raise HardwareError(f"{self.servo(missing)} does not answer ({what}): {e}") from e
         if any(reader.errors.values()):
             for servo_id, error in reader.errors.items():
-                self.check_error(servo_id, error, what)
+                self.check_error(servo_id, error if raise_alerts else error_number(error), what)
 
     def find_silent(self, ids: Iterable[int], tries: int = 2) -> int | None:
         """The first of `ids` that answers none of `tries` pings; None if all answer."""

@@ -76,7 +76,7 @@ def describe_hardware_error(status: int) -> tuple[tuple[str, ...], str]:
     bits = decode_hardware_error(status)
     names = ", ".join(bits) if bits else f"unknown bits 0x{status:02X}"
     fix = ("the servo turned its torque off; remove the cause (load, heat, supply voltage), "
-           "then reboot it (DynamixelBackend.reboot(id)) or power-cycle it")
+           "then reboot it (`armctl reboot`) or power-cycle it")
     return bits, f"hardware error: {names}; {fix}"
 
 
