@@ -27,7 +27,8 @@ HELP = "find servos on a bus: id, model, firmware (broadcast ping at each baud r
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", required=True, metavar="DEV", help="serial device, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, nargs="+", metavar="N",
-                        help="baud rates to try [bit/s] (default: %s; with --arm: the arm file's)"
+                        help="baud rates to try [bit/s] (default: %s); with --arm one rate, by default the arm "
+                             "file's"
                         % " ".join(map(str, baud_rates())))
     parser.add_argument("--arm", help="compare the bus with this arm file or preset: each joint found, missing, "
                                       "wrong model or wrong baud, with the fix; exit 1 when anything differs")

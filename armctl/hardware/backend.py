@@ -140,7 +140,8 @@ class BackendBase(ABC):
     # -- the contract --------------------------------------------------------------------
 
     def connect(self) -> None:
-        """Open the bus or build the simulation; the joints start with torque off."""
+        """Open the bus or build the simulation; the joints start with torque off (Dynamixel servos that
+        were left holding and need no EEPROM change keep holding: `enable` then holds them where they are)."""
         if self.connected:
             raise HardwareError(f"{self.label} is already connected")
         self._connect()

@@ -60,5 +60,5 @@ joints:                             # chain order, base first
     servo: {id: 6, model: XM430-W210, offset: 0, direction: 1}
 tool: [0.08, 0, 0]                  # tool point 8 cm past the roll joint [m]
 poses:                              # named poses (`armctl move --pose NAME`, `run --end-pose NAME`)
-  # upper arm leaning 5° back past upright, forearm folded onto it, hand tipped back: let go it stays
-  rest: {shoulder_yaw: 0, shoulder_pitch: -95, shoulder_roll: 0, elbow_pitch: 145, wrist_pitch: -40, wrist_roll: 0}
+  # upper arm leaning 15° back past upright, forearm folded onto it at its stop: let go it stays
+  rest: {shoulder_yaw: 0, shoulder_pitch: -105, shoulder_roll: 0, elbow_pitch: 145, wrist_pitch: 0, wrist_roll: 0}

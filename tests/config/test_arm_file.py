@@ -256,7 +256,7 @@ BAD_LINES = [
     (19, "tol: [0.16, 0, 0]",
      ["1: tool: required key is missing",
       "19: tol: unknown key; did you mean 'tool'? expected one of name, description, units, bus, "
-      "torque_off_on_exit, joints, tool, link_radius, clearance, obstacles"]),
+      "torque_off_on_exit, joints, tool, link_radius, clearance, obstacles, poses"]),
     (3, "bus: {protocol: 1.0}", ["3: bus.protocol: expected one of 2.0, got 1.0"]),
     (3, "bus: {baudrate: 123}",
      ["3: bus.baudrate: expected one of 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000, got 123"]),
@@ -371,7 +371,7 @@ def test_a_file_with_many_problems_reports_all_of_them_in_line_order(tmp_path):
         "21: joints[3].group: expected the joints of group 'shoulder' to be contiguous in the chain, "
         "but joints[2] (c) is in group 'elbow'",
         "23: tol: unknown key; did you mean 'tool'? expected one of name, description, units, bus, "
-        "torque_off_on_exit, joints, tool, link_radius, clearance, obstacles",
+        "torque_off_on_exit, joints, tool, link_radius, clearance, obstacles, poses",
     ]
 
 

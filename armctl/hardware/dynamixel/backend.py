@@ -169,7 +169,8 @@ class DynamixelBackend(BackendBase):
 
     # --- lifecycle ----------------------------------------------------------------------
     def _connect(self) -> None:
-        """Open the port, verify every servo's model, configure them with torque off."""
+        """Open the port, verify every servo's model, configure them (torque off where an EEPROM value
+        must change; a servo already configured keeps its torque, holding where it is)."""
         try:
             self._bus.open()
             self.latency_timer_ms = check_latency_timer(self._bus.port_name)
@@ -201,16 +202,21 @@ class DynamixelBackend(BackendBase):
 
     def _configure(self, servo: ServoInfo, joint: JointSpec) -> None:
         bus, reg, sid = self._bus, servo.model.register, servo.id
-        bus.torque(sid, False)  # EEPROM is locked while torque is on
-        bus.write(sid, reg("Drive_Mode"), 0)  # normal sense (the arm file mirrors), velocity-based profile
-        bus.write(sid, reg("Operating_Mode"), OperatingMode.POSITION)
-        bus.write(sid, reg("Return_Delay_Time"), int(self.return_delay_us // RETURN_DELAY_LSB_US))
+        eeprom = {"Drive_Mode": 0,  # normal sense (the arm file mirrors), velocity-based profile
+                  "Operating_Mode": OperatingMode.POSITION,
+                  "Return_Delay_Time": int(self.return_delay_us // RETURN_DELAY_LSB_US)}
         if self.write_position_limits:
             ticks = sorted(radians_to_ticks(np.array(joint.limits), offset=joint.servo.offset,
                                             direction=joint.servo.direction))
             low, high = (int(np.clip(t, 0, servo.model.resolution - 1)) for t in ticks)
-            bus.write(sid, reg("Max_Position_Limit"), high)
-            bus.write(sid, reg("Min_Position_Limit"), low)
+            eeprom.update(Max_Position_Limit=high, Min_Position_Limit=low)
+        # EEPROM is locked while torque is on: torque goes off only where a value must change, so an arm
+        # left holding (`armctl move`, `run --hold`) is not dropped by the next connect
+        changes = {name: value for name, value in eeprom.items() if bus.read(sid, reg(name)) != value}
+        if changes:
+            bus.torque(sid, False)
+        for name, value in changes.items():
+            bus.write(sid, reg(name), value)
         limit = bus.read(sid, reg("Velocity_Limit"))
         velocity = math.ceil(joint.max_velocity / servo.model.velocity_unit)
         if velocity > limit:
