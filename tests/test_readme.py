@@ -17,6 +17,18 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
 PORTS = ("/dev/pts/5", "/dev/ttyUSB0")  # the README's example devices: the emulator's here
+YOUR_WAYPOINTS = """\
+arm: armctl-4
+units: deg
+waypoints:
+  - name: raise
+    shoulder: {euler: [20, -30, 0], seq: ZYX}
+    elbow: {angle: -30}
+  - name: back
+    duration: 0.8
+    shoulder: {euler: [0, 0, 0], seq: ZYX}
+    elbow: {angle: 0}
+"""
 
 
 def readme_commands() -> list[str]:
@@ -48,8 +60,8 @@ def workdir(tmp_path_factory):
     """A folder like a clone: the README's relative paths resolve, its outputs land here."""
     folder = tmp_path_factory.mktemp("readme")
     (folder / "configs").symlink_to(REPO / "configs")
-    wave = (REPO / "configs" / "waypoints" / "wave.yaml").read_text()
-    (folder / "your-waypoints.yaml").write_text(wave.replace("arm: ../arms/armctl-4.yaml", "arm: armctl-4"))
+    (folder / "your-arm.yaml").write_text((REPO / "configs" / "arms" / "armctl-4.yaml").read_text())
+    (folder / "your-waypoints.yaml").write_text(YOUR_WAYPOINTS)  # short: the README runs it at a quarter speed
     return folder
 
 
@@ -82,6 +94,15 @@ def test_readme_command_runs(command, workdir, virtual_bus):
         command = command.replace(port, virtual_bus)
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), PYTHONPATH=str(REPO))
     argv = shlex.split(command)
+    if "--watch" in argv:  # refreshes until Ctrl-C: one table, then Ctrl-C, which ends it cleanly
+        watching = subprocess.Popen([sys.executable, "-m", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, cwd=workdir, env=env, stdin=subprocess.DEVNULL)
+        first = watching.stdout.readline()
+        watching.send_signal(signal.SIGINT)
+        out, err = watching.communicate(timeout=60)
+        assert first.startswith("joint") and watching.returncode == 0, (command, first, out[-2000:], err[-2000:])
+        assert "Traceback" not in err
+        return
     result = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, cwd=workdir,
                             timeout=300, env=env, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])

@@ -181,9 +181,9 @@ def pose_waypoint(spec, name: str, index: int, option: str, duration: float | No
 
 
 def execute(args, spec, arm, plan_from, title: str) -> int:
-    """Connect the backend `args` ask for, plan with `plan_from(present angles (n,) [rad]) -> Plan`
-    (slowed by --speed), run it through the control loop; print the summary. The exit code.
-    A simulation starts at the arm's `home` pose."""
+    """Connect the backend `args` ask for, hold the arm where it is (a simulation: at the arm's `home`
+    pose), plan with `plan_from(present angles (n,) [rad]) -> Plan` (slowed by --speed), run it through
+    the control loop; print the summary. The exit code (a refusal of the plan: 2, the arm not moved)."""
     from armctl.control.loop import SafetyLimits
     from armctl.control.loop import run as loop_run
     from armctl.control.progress import progress_for
@@ -222,6 +222,7 @@ def execute(args, spec, arm, plan_from, title: str) -> int:
             _apply_faults(backend, faults)
             if not args.port:
                 backend.set_positions(home_angles(spec))
+            backend.enable()  # hold where the arm is while the plan is made from there: limp, it would sag
             planned = plan_from(np.asarray(backend.read().position, dtype=float))
             if args.speed != 1.0:
                 planned = planned.slowed(args.speed)
