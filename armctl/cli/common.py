@@ -68,6 +68,14 @@ def add_bus_arguments(parser, *, port_required: bool = True) -> None:
     parser.add_argument("--baud", type=int, metavar="N", help="bus baud rate (default: the arm file's)")
 
 
+def arm_servos(args):
+    """The servos of `--arm` on `--port` at `--baud` (an `ArmServos`, opened by `with`); ConfigError
+    for an arm file that cannot be read."""
+    from armctl.hardware.dynamixel.servos import ArmServos  # the SDK loads for the bus commands only
+
+    return ArmServos(load_arm_option(args.arm), args.port, baudrate=args.baud)
+
+
 def check_output_path(option: str, path: str | None) -> None:
     """InputError unless `path` (an output file of `option`) can be written: checked before any work."""
     if path is None:

@@ -13,7 +13,7 @@ import math
 import sys
 import time
 
-from armctl.cli.common import EXIT_OK, add_bus_arguments, load_arm_option, report
+from armctl.cli.common import EXIT_OK, add_bus_arguments, arm_servos, load_arm_option, report
 from armctl.config.arm import UNITS
 from armctl.errors import ArmctlError, InputError
 
@@ -87,16 +87,14 @@ def run(args) -> int:
             print(f"simulation of {spec.name} at its home pose (give --port to read the servos)", file=sys.stderr)
             show(args, unit, 0.0, simulated(spec), 0)
             return EXIT_OK
-        return _read_bus(args, spec, unit)
+        return _read_bus(args, unit)
     except ArmctlError as e:
         return report(e)
 
 
-def _read_bus(args, spec, unit) -> int:
-    from armctl.hardware.dynamixel.servos import ArmServos
-
+def _read_bus(args, unit) -> int:
     try:
-        with ArmServos(spec, args.port, baudrate=args.baud) as servos:
+        with arm_servos(args) as servos:
             start = next_sample = time.monotonic()
             lines = 0
             while True:

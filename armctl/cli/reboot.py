@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-from armctl.cli.common import EXIT_FAULT, EXIT_OK, add_bus_arguments, load_arm_option, report
+from armctl.cli.common import EXIT_FAULT, EXIT_OK, add_bus_arguments, arm_servos, report
 from armctl.errors import ArmctlError
 
 NAME = "reboot"
@@ -21,11 +21,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from armctl.hardware.dynamixel.servos import ArmServos
-
     try:
-        spec = load_arm_option(args.arm)
-        with ArmServos(spec, args.port, baudrate=args.baud) as servos:
+        with arm_servos(args) as servos:
             chosen = servos.select(args.joints)
             before = servos.hardware_errors(chosen)
             rebooting = [s for s in chosen if args.joints or before[s.joint]]

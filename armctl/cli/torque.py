@@ -6,7 +6,7 @@ is written; the torque states are read back off the bus and printed.
 
 from __future__ import annotations
 
-from armctl.cli.common import EXIT_OK, add_bus_arguments, load_arm_option, report
+from armctl.cli.common import EXIT_OK, add_bus_arguments, arm_servos, report
 from armctl.errors import ArmctlError
 
 NAME = "torque"
@@ -20,11 +20,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    from armctl.hardware.dynamixel.servos import ArmServos
-
     try:
-        spec = load_arm_option(args.arm)
-        with ArmServos(spec, args.port, baudrate=args.baud) as servos:
+        with arm_servos(args) as servos:
             chosen = servos.select(args.joints)
             servos.torque(chosen, args.state == "on")
             enabled = servos.torque_enabled()

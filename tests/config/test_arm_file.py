@@ -523,6 +523,7 @@ def test_docs_example_file_loads(tmp_path):
     arm = load_arm(path)
     assert arm.joint_names == ("shoulder_yaw",)
     assert arm.joints[0].max_acceleration == pytest.approx(math.radians(720))
+    assert arm.pose_names == ("home", "rest") and arm.pose("rest") == {"shoulder_yaw": 0.0}
 
 
 def test_docs_python_example_runs():
