@@ -65,7 +65,6 @@ def run(args) -> int:
     from armctl.planning.planner import plan
 
     setup_logging(args.verbose)
-    args.hold = not args.release
     try:
         check_options(args)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
@@ -82,5 +81,5 @@ def run(args) -> int:
         return plan([target], arm, start=present)  # a lead-in from the present angles, then the target held
 
     title = f"move to {args.pose}" if args.pose else "move " + " ".join(args.targets)
-    return execute(args, spec, arm, from_present, title)
+    return execute(args, spec, arm, from_present, title, torque_off=args.release)
 

@@ -60,13 +60,12 @@ def add_execution_arguments(parser) -> None:
     parser.add_argument("-v", "--verbose", action="store_true", help="say what the planner adjusted")
 
 
-def make_backend(args, spec):
-    """The backend the arguments ask for; nothing is connected yet."""
+def make_backend(args, spec, torque_off: bool):
+    """The backend the arguments ask for (torque off at close, or kept on); nothing is connected yet."""
     if args.port:
         from armctl.hardware.dynamixel.backend import DynamixelBackend
 
-        return DynamixelBackend(spec, args.port, baudrate=args.baud,
-                                hold_on_close=args.hold or not spec.torque_off_on_exit)
+        return DynamixelBackend(spec, args.port, baudrate=args.baud, hold_on_close=not torque_off)
     from armctl.hardware.mujoco.backend import MujocoBackend
 
     return MujocoBackend(spec, realtime=args.realtime, viewer=args.viewer)
@@ -165,7 +164,8 @@ def run(args) -> int:
               f"from where it is comes first ({lead.duration / args.speed:.2f} s in all)")
         return lead
 
-    return execute(args, spec, arm, from_present, job.path.name)
+    return execute(args, spec, arm, from_present, job.path.name,
+                   torque_off=spec.torque_off_on_exit and not args.hold)
 
 
 def pose_waypoint(spec, name: str, index: int, option: str, duration: float | None = None):
@@ -180,10 +180,11 @@ def pose_waypoint(spec, name: str, index: int, option: str, duration: float | No
     return Waypoint(index, f"pose {name}", None, joints=angles, duration=duration)
 
 
-def execute(args, spec, arm, plan_from, title: str) -> int:
+def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:
     """Connect the backend `args` ask for, hold the arm where it is (a simulation: at the arm's `home`
     pose), plan with `plan_from(present angles (n,) [rad]) -> Plan` (slowed by --speed), run it through
-    the control loop; print the summary. The exit code (a refusal of the plan: 2, the arm not moved)."""
+    the control loop; print the summary. torque_off: the torque policy on every exit (False: the arm keeps
+    holding). The exit code (a refusal of the plan: 2, the arm not moved)."""
     from armctl.control.loop import SafetyLimits
     from armctl.control.loop import run as loop_run
     from armctl.control.progress import progress_for
@@ -197,10 +198,10 @@ def execute(args, spec, arm, plan_from, title: str) -> int:
         if args.port:
             _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
-                              torque_off_on_exit=False if args.hold else None)
+                              torque_off_on_exit=torque_off)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
-    backend = make_backend(args, spec)
+    backend = make_backend(args, spec, torque_off)
     with stop_on_signals(escape=lambda: _best_effort_torque_off(backend)):
         try:
             backend.connect()
@@ -230,7 +231,7 @@ def execute(args, spec, arm, plan_from, title: str) -> int:
                                limits=limits, progress=progress_for(sys.stdout, planned.duration))
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
-            return _stopped(e, args, spec)
+            return _stopped(e, torque_off)
     print(f"{title} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
     if args.snapshot:
@@ -249,7 +250,7 @@ def home_angles(spec) -> np.ndarray:
     return np.array([home.get(name, 0.0) for name in spec.joint_names])
 
 
-def _stopped(error: BaseException, args, spec) -> int:
+def _stopped(error: BaseException, torque_off: bool) -> int:
     """Say what ended a run that had started, and what became of the torque; its exit code."""
     summary = getattr(error, "summary", None)
     if summary is not None:
@@ -266,7 +267,7 @@ def _stopped(error: BaseException, args, spec) -> int:
         if code == EXIT_FAULT:
             print(f"{ended}nothing was moved", file=sys.stderr)
         return code
-    torque = summary.torque or ("held" if args.hold or not spec.torque_off_on_exit else "not confirmed off")
+    torque = summary.torque or ("held" if not torque_off else "not confirmed off")
     advice = "" if torque in ("off", "held") else "; cut the servo power if the arm must go limp"
     print(f"{ended}motion stopped; torque {torque}{advice}", file=sys.stderr)
     return code

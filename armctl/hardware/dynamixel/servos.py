@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 from armctl.config.arm import ArmSpec, JointSpec
 from armctl.dynamixel.codec import is_alert
-from armctl.dynamixel.registers import decode_hardware_error
+from armctl.dynamixel.registers import Block, decode_hardware_error
 from armctl.dynamixel.table import MODELS_BY_NAME, MODELS_BY_NUMBER, ServoModel
 from armctl.dynamixel.units import VOLTAGE_UNIT, ticks_to_radians
 from armctl.errors import HardwareError, InputError
@@ -98,15 +98,16 @@ class ArmServos:
                                 labels={j.servo.id: j.name for j in arm.joints},
                                 models=[model_of(j) for j in arm.joints])
         self.servos: tuple[ServoInfo, ...] = ()
+        self._blocks: tuple[Block, ...] = ()  # each servo's state block, laid out by its own model
         self._reader = None
 
     def __enter__(self) -> ArmServos:
         self.bus.open()
         try:
             self.servos = tuple(identified(self.bus, j, self.bus.ping(j.servo.id)) for j in self.joints)
-            block = self.servos[0].model.block(STATE_FIRST, STATE_LAST)  # the X-series lay it out alike
-            self._reader = self.bus.sync_reader(block, [s.id for s in self.servos],
-                                                fast_sync_read_usable(self.servos))
+            self._blocks = tuple(s.model.block(STATE_FIRST, STATE_LAST) for s in self.servos)
+            self._reader = self.bus.sync_reader(self._blocks[0], [s.id for s in self.servos],  # the X-series
+                                                fast_sync_read_usable(self.servos))  # lay it out alike
         except BaseException:
             self.bus.close()
             raise
@@ -127,8 +128,7 @@ class ArmServos:
         """Joint -> its servo's state, from one sync read (and Hardware_Error_Status where alerted)."""
         self.bus.sync_read(self._reader, "reading the servo state", raise_alerts=False)
         readings = {}
-        for servo, joint in zip(self.servos, self.joints):
-            block = servo.model.block(STATE_FIRST, STATE_LAST)
+        for servo, joint, block in zip(self.servos, self.joints, self._blocks):
             raw = block.decode(self._reader.data_dict[servo.id])
             effort = servo.model.effort_register.name
             sense, model = joint.servo.direction, servo.model
