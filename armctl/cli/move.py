@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-import numpy as np  # noqa: F401
+import numpy as np
 
 from armctl.cli.common import load_arm_option, report, says_when_compiling, setup_logging
 from armctl.cli.run import add_execution_arguments, check_options, execute, pose_waypoint

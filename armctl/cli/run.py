@@ -168,7 +168,7 @@ def run(args) -> int:
                    torque_off=spec.torque_off_on_exit and not args.hold)
 
 
-def pose_waypoint(spec, name: str, index: int, option: str, duration: float | None = None):
+def pose_waypoint(spec, name: str, index: int, option: str):
     """A waypoint at the arm file's pose `name` (joints it does not name keep their angle);
     InputError naming the `option` (--end-pose, --pose) and the poses when the arm has none so called."""
     from armctl.config.waypoints import Waypoint
@@ -177,7 +177,7 @@ def pose_waypoint(spec, name: str, index: int, option: str, duration: float | No
         angles = spec.pose(name)
     except KeyError as e:
         raise InputError(f"{option} {name}: {e.args[0]}") from None
-    return Waypoint(index, f"pose {name}", None, joints=angles, duration=duration)
+    return Waypoint(index, f"pose {name}", None, joints=angles)
 
 
 def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:
