@@ -12,7 +12,11 @@ machine is shared); ``HYPOTHESIS_PROFILE=dev`` draws fresh random examples and
 
 from __future__ import annotations
 
+import contextlib
+import io
+import logging
 import os
+import subprocess
 
 import numpy as np
 import pytest
@@ -46,6 +50,35 @@ def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     """n unit quaternions (n, 4) uniform on S³ (normalised Gaussians), from an injected generator."""
     q = rng.normal(size=(n, 4))
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def armctl_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    """`armctl ARGS` run in this process (`armctl.cli.main`): its exit code, stdout and stderr, as
+    a subprocess would give them.
+
+    For the many tests of messages and exit codes: a new interpreter costs 2-4 s of imports and
+    numba start-up each, this ~0. The tests that need a process of its own (signals, the console
+    script, environment variables read at import) keep running `python -m armctl`. The "armctl"
+    logger, which the CLI points at its stderr, is put back afterwards.
+    """
+    from armctl.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    logger = logging.getLogger("armctl")
+    saved = logger.handlers[:], logger.level, logger.propagate
+    folder = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                code = main(list(args))
+            except SystemExit as exit_:  # argparse's usage errors and --help
+                code = exit_.code if isinstance(exit_.code, int) else 2
+    finally:
+        os.chdir(folder)
+        logger.handlers[:], logger.level, logger.propagate = saved
+    return subprocess.CompletedProcess(["armctl", *args], code, out.getvalue(), err.getvalue())
 
 
 @pytest.fixture

@@ -19,6 +19,8 @@ from armctl.config.waypoints import load_waypoints
 from armctl.scene.actuators import servo_dynamics
 from armctl.control.runlog import read_run_log
 
+from conftest import armctl_here
+
 REPO = Path(__file__).resolve().parents[2]
 DEMOS = sorted((REPO / "configs" / "waypoints").glob("*.yaml"))
 RATE = 100.0
@@ -42,7 +44,7 @@ def test_version_and_help():
 @pytest.mark.parametrize("demo", DEMOS, ids=[p.stem for p in DEMOS])
 def test_every_demo_runs_in_simulation_within_limits_and_tracks(demo, tmp_path):
     log = tmp_path / "run.csv"
-    result = armctl("run", str(demo), "--log", str(log))
+    result = armctl_here("run", str(demo), "--log", str(log))
     assert result.returncode == 0, result.stderr
     assert "completed:" in result.stdout
     spec = load_arm(load_waypoints(demo).arm)
@@ -100,7 +102,7 @@ def test_broken_waypoint_files_exit_2_before_any_backend(tmp_path, body, message
     path.write_text(f"arm: armctl-4\nunits: deg\nwaypoints:\n{body}")
     # a port that does not exist: had the backend been built and connected, the error would be
     # about the port (exit 1), not the file
-    result = armctl("run", str(path), "--port", str(tmp_path / "no-such-port"), "--log", str(tmp_path / "l.csv"))
+    result = armctl_here("run", str(path), "--port", str(tmp_path / "no-such-port"), "--log", str(tmp_path / "l.csv"))
     assert result.returncode == 2, (result.stdout, result.stderr)
     assert result.stderr.replace(str(tmp_path) + "/", "").startswith(message), result.stderr
     assert "Traceback" not in result.stderr
@@ -109,7 +111,7 @@ def test_broken_waypoint_files_exit_2_before_any_backend(tmp_path, body, message
 
 def test_a_weak_servo_is_a_fault_naming_the_joint_with_a_complete_log(tmp_path):
     log = tmp_path / "run.csv"
-    result = armctl("run", "wave", "--log", str(log), "--sim-weak-joint", "shoulder_pitch=0.05")
+    result = armctl_here("run", "wave", "--log", str(log), "--sim-weak-joint", "shoulder_pitch=0.05")
     assert result.returncode == 1, result.stderr
     assert "armctl: fault: tracking fault on joint shoulder_pitch" in result.stderr
     assert "armctl: motion stopped; torque off" in result.stderr
@@ -120,7 +122,7 @@ def test_a_weak_servo_is_a_fault_naming_the_joint_with_a_complete_log(tmp_path):
 
 
 def test_an_obstacle_is_a_fault_naming_the_joint(tmp_path):
-    result = armctl("run", "wave", "--sim-block-joint", "shoulder_yaw=-5:5")
+    result = armctl_here("run", "wave", "--sim-block-joint", "shoulder_yaw=-5:5")
     assert result.returncode == 1
     assert "armctl: fault: tracking fault on joint shoulder_yaw" in result.stderr
 
@@ -151,7 +153,7 @@ def test_ctrl_c_stops_cleanly_with_a_complete_log(tmp_path):
 
 def test_check_reports_every_problem_and_passes_good_files(tmp_path):
     good = [str(REPO / "configs" / "arms" / "armctl-4.yaml"), *map(str, DEMOS)]
-    result = armctl("check", *good)
+    result = armctl_here("check", *good)
     assert result.returncode == 0, result.stderr
     assert result.stdout.count(": ok") == len(good)
     bad = tmp_path / "bad.yaml"
@@ -160,7 +162,7 @@ def test_check_reports_every_problem_and_passes_good_files(tmp_path):
     bad_arm = tmp_path / "arm.yaml"
     bad_arm.write_text((REPO / "configs" / "arms" / "armctl-4.yaml").read_text().replace(
         "axis: [0, 0, 1]", "axis: [0, 0, 0]"))
-    result = armctl("check", str(bad), str(bad_arm), *good[:1])
+    result = armctl_here("check", str(bad), str(bad_arm), *good[:1])
     assert result.returncode == 2
     lines = result.stderr.replace(str(tmp_path) + "/", "").splitlines()
     assert lines[0] == "bad.yaml:2: units: expected one of deg, rad, got 'degs'"
@@ -174,7 +176,7 @@ def test_check_refuses_a_baud_rate_the_servos_and_the_sdk_do_not_share(tmp_path)
     line = next(i for i, row in enumerate(text.splitlines(), 1) if "baudrate: 1000000" in row)
     arm = tmp_path / "fast.yaml"
     arm.write_text(text.replace("baudrate: 1000000", "baudrate: 4500000"))  # the e-manual's top rate
-    result = armctl("check", str(arm))
+    result = armctl_here("check", str(arm))
     assert result.returncode == 2
     assert result.stderr.splitlines() == [f"{arm}:{line}: bus.baudrate: expected one of 9600, 57600, 115200, "
                                           "1000000, 2000000, 3000000, 4000000, got 4500000"]
@@ -182,7 +184,7 @@ def test_check_refuses_a_baud_rate_the_servos_and_the_sdk_do_not_share(tmp_path)
 
 def test_plan_prints_the_table_and_writes_csv_and_plot(tmp_path):
     csv, png = tmp_path / "p.csv", tmp_path / "p.png"
-    result = armctl("plan", "wave", "--csv", str(csv), "--plot", str(png))
+    result = armctl_here("plan", "wave", "--csv", str(csv), "--plot", str(png))
     assert result.returncode == 0, result.stderr
     for text in ("over the top to up-right", "shoulder_yaw", "peak [deg/s]", "duration:"):
         assert text in result.stdout
@@ -193,7 +195,7 @@ def test_plan_prints_the_table_and_writes_csv_and_plot(tmp_path):
 
 
 def test_plan_of_a_missing_file_is_bad_input(tmp_path):
-    result = armctl("plan", str(tmp_path / "nope.yaml"))
+    result = armctl_here("plan", str(tmp_path / "nope.yaml"))
     assert result.returncode == 2
     assert result.stderr.strip() == f"{tmp_path / 'nope.yaml'}: cannot read the file: No such file or directory"
 
@@ -213,7 +215,7 @@ def test_the_installed_package_finds_demos_and_presets_from_any_directory(tmp_pa
 def test_a_demo_runs_on_another_arm_with_arm_override(tmp_path):
     # armctl-6 is armctl-4 with a wrist: the wave plans and runs on it unchanged. (Its shoulder links
     # once collided with each other in the generated model, and the run ended in a tracking fault.)
-    result = armctl("run", "wave", "--arm", "armctl-6")
+    result = armctl_here("run", "wave", "--arm", "armctl-6")
     assert result.returncode == 0, result.stderr
     assert "wave.yaml on armctl-6 (simulation):" in result.stdout
 
@@ -229,10 +231,10 @@ def test_a_demo_runs_on_another_arm_with_arm_override(tmp_path):
     (["--snapshot", "/nonexistent/x.png"], "--snapshot /nonexistent/x.png: the folder /nonexistent does not exist"),
     (["--viewer"], "--viewer needs a display"),
 ])
-def test_run_options_are_refused_before_anything_with_their_name_and_units(options, message):
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    result = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", *options], capture_output=True, text=True,
-                            cwd=REPO, env=env, timeout=300, stdin=subprocess.DEVNULL)
+def test_run_options_are_refused_before_anything_with_their_name_and_units(options, message, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    result = armctl_here("run", "wave", *options, cwd=REPO)
     assert result.returncode == 2, result.stderr
     assert message in result.stderr
     assert result.stdout == ""  # refused before planning, let alone running
@@ -240,7 +242,7 @@ def test_run_options_are_refused_before_anything_with_their_name_and_units(optio
 
 
 def test_plan_refuses_an_unwritable_csv_before_printing_the_plan():
-    result = armctl("plan", "wave", "--csv", "/nonexistent/x.csv")
+    result = armctl_here("plan", "wave", "--csv", "/nonexistent/x.csv")
     assert result.returncode == 2
     assert "--csv /nonexistent/x.csv: the folder /nonexistent does not exist" in result.stderr
     assert result.stdout == ""
@@ -253,7 +255,7 @@ def test_check_says_warnings_as_warnings_and_hints_at_the_other_unit(tmp_path):
     arm = tmp_path / "arm.yaml"
     arm.write_text((REPO / "configs" / "arms" / "armctl-4.yaml").read_text().replace(
         "limits: [-150, 150] ", "limits: [-2.6, 2.6] ", 1))
-    result = armctl("check", str(job), str(arm))
+    result = armctl_here("check", str(job), str(arm))
     assert result.returncode == 0, result.stderr
     said = result.stderr.replace(str(tmp_path) + "/", "").splitlines()
     assert "armctl: warning: job.yaml:5: waypoints[0].shoulder.quat: quaternion has norm 2; normalised" in said
@@ -266,7 +268,7 @@ def test_check_says_warnings_as_warnings_and_hints_at_the_other_unit(tmp_path):
 def test_a_rate_the_bus_cannot_carry_is_refused_before_the_port_is_opened(tmp_path):
     # XM430 x 4: Sync Write 10 + 4 + 4 x (1 + 4), Fast Sync Read 10 + 4 + 4, its reply 8 + 4 x (4 + 10):
     # 116 bytes of 10 bits a cycle; 57600 baud carries 49.7 cycles a second
-    result = armctl("run", "wave", "--port", str(tmp_path / "no-such-port"), "--baud", "57600")
+    result = armctl_here("run", "wave", "--port", str(tmp_path / "no-such-port"), "--baud", "57600")
     assert result.returncode == 2, result.stderr
     assert "--rate 100: at 57600 baud a cycle's 116 bytes leave room for at most 49 Hz" in result.stderr
     assert "no such device" not in result.stderr  # refused before the port was tried

@@ -3,7 +3,7 @@ segment, the time, the two parts and the distance; no traceback, nothing run."""
 
 from __future__ import annotations
 
-from test_cli import armctl
+from conftest import armctl_here as armctl
 
 TABLE = """\
 arm: armctl-4
