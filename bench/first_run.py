@@ -51,9 +51,9 @@ def fresh_install(workdir: Path, compile_at_install: bool) -> tuple[Path, dict, 
     return source, env, install
 
 
-def job_times(source: Path, env: dict, armctl: list[str]) -> list[Row]:
+def job_times(source: Path, env: dict, armctl: list[str], jobs=JOBS) -> list[Row]:
     rows = []
-    for job in JOBS:
+    for job in jobs:
         first, second = (timed([*armctl, "run", job], source, env) for _ in range(2))
         extra = first - second
         rows.append(Row(Path(job).stem, "first run", first, "s", note=f"second {second:.2f} s, first {extra:+.2f} s "
@@ -63,12 +63,12 @@ def job_times(source: Path, env: dict, armctl: list[str]) -> list[Row]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.first_run", description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="only time the runs here, warm (a smoke test)")
+    parser.add_argument("--quick", action="store_true", help="only time the first job here, warm (a smoke test)")
     args = parser.parse_args(argv)
     rows = []
     if args.quick:
         env = dict(os.environ, PYTHONPATH=str(REPO))
-        rows += job_times(REPO, env, [sys.executable, "-m", "armctl"])
+        rows += job_times(REPO, env, [sys.executable, "-m", "armctl"], jobs=JOBS[:1])
     else:
         for compile_at_install in (True, False):
             with tempfile.TemporaryDirectory(prefix="armctl-first-run-") as workdir:

@@ -163,10 +163,10 @@ def main(argv=None) -> int:
     parser.add_argument("--targets", type=int, default=100, help="position targets per preset (ikpy: ~10 ms each)")
     parser.add_argument("--batch", type=int, default=400_000, help="samples in the batched orientation path")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="20 targets, 40 000 batch samples")
+    parser.add_argument("--quick", action="store_true", help="2 targets, 10 000 batch samples")
     args = parser.parse_args(argv)
     if args.quick:
-        args.targets, args.batch = 20, 40_000
+        args.targets, args.batch = 2, 10_000
     rng = np.random.default_rng(args.seed)
     rows = []
     for name in PRESETS:

@@ -8,12 +8,13 @@ The ratio backend / mj_step is the price of the Python layer. Target: backend >=
 Times are the thread's CPU time (MuJoCo steps in the calling thread), so other work on a
 shared machine does not skew them; wall-clock factors are reported beside them.
 
-Run from the repository root: ``python -m bench.sim_speed``. Prints a table and writes
-bench/results/sim_speed.json.
+Run from the repository root: ``python -m bench.sim_speed [--quick]`` (--quick: 2 s, one
+repeat, a smoke run). Prints a table and writes bench/results/sim_speed.json.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import platform
 import time
@@ -53,45 +54,49 @@ class Clocks:
         return (sim_seconds / (time.thread_time() - self.cpu), sim_seconds / (time.perf_counter() - self.wall))
 
 
-def bulk_rtf(arm) -> tuple[float, float]:
-    """Real-time factors (CPU, wall), mj_step in one call."""
+def bulk_rtf(arm, seconds: float) -> tuple[float, float]:
+    """Real-time factors (CPU, wall), `seconds` of mj_step in one call."""
     model = build_model(arm)
     data = mujoco.MjData(model)
     data.ctrl[:] = _sine_targets(arm, 0.0)
-    steps = round(SIM_SECONDS / model.opt.timestep)
+    steps = round(seconds / model.opt.timestep)
     clocks = Clocks()
     mujoco.mj_step(model, data, steps)
-    return clocks.factors(SIM_SECONDS)
+    return clocks.factors(seconds)
 
 
-def backend_rtf(arm) -> tuple[float, float]:
-    """Real-time factors (CPU, wall) through MujocoBackend at CONTROL_RATE."""
+def backend_rtf(arm, seconds: float) -> tuple[float, float]:
+    """Real-time factors (CPU, wall), `seconds` through MujocoBackend at CONTROL_RATE."""
     with MujocoBackend(arm) as sim:
         sim.set_positions(_sine_targets(arm, 0.0))
         sim.enable()
-        cycles = round(SIM_SECONDS * CONTROL_RATE)
+        cycles = round(seconds * CONTROL_RATE)
         clocks = Clocks()
         for k in range(1, cycles + 1):
             t = k / CONTROL_RATE
             sim.command(_sine_targets(arm, t))
             sim.wait_until(t)
             sim.read()
-        return clocks.factors(SIM_SECONDS)
+        return clocks.factors(seconds)
 
 
-def main() -> dict:
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(prog="python -m bench.sim_speed", description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="2 s of simulation, one repeat (a smoke run)")
+    args = parser.parse_args(argv)
+    seconds, repeats = (2.0, 1) if args.quick else (SIM_SECONDS, REPEATS)
     rows = []
     for name in PRESETS:
         arm = load_arm(find_arm(name))
-        bulk = max(bulk_rtf(arm) for _ in range(REPEATS))  # best CPU factor, with its wall factor
-        through = max(backend_rtf(arm) for _ in range(REPEATS))
+        bulk = max(bulk_rtf(arm, seconds) for _ in range(repeats))  # best CPU factor, with its wall factor
+        through = max(backend_rtf(arm, seconds) for _ in range(repeats))
         timestep = build_model(arm).opt.timestep
         rows.append({"preset": name, "joints": len(arm.joints), "timestep_s": timestep,
                      "mj_step_rtf": round(bulk[0], 1), "backend_rtf": round(through[0], 1),
                      "backend_over_mj_step": round(through[0] / bulk[0], 3),
                      "mj_step_rtf_wall": round(bulk[1], 1), "backend_rtf_wall": round(through[1], 1),
                      "meets_target": through[0] >= TARGET})
-    result = {"benchmark": "sim_speed", "sim_seconds": SIM_SECONDS, "control_rate_hz": CONTROL_RATE,
+    result = {"benchmark": "sim_speed", "quick": args.quick, "sim_seconds": seconds, "control_rate_hz": CONTROL_RATE,
               "target_rtf": TARGET, "mujoco": mujoco.__version__, "python": platform.python_version(),
               "machine": platform.machine(), "rows": rows}
     print("real-time factors, simulated s per CPU s (per wall s in brackets)")

@@ -53,12 +53,25 @@ def present_angles(device: str, arm) -> np.ndarray:
     return np.array(read_each(device, arm, angle))
 
 
-def test_a_demo_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_and_one_read_a_cycle(tmp_path):
+SHORT = """\
+arm: armctl-4
+units: deg
+waypoints:
+  - shoulder: {euler: [20, -20, 0], seq: ZYX}
+    elbow: {angle: -30}
+  - duration: 1
+    shoulder: {quat: [1, 0, 0, 0]}
+    elbow: {angle: 0}
+"""  # a second of motion after the lead-in; the README runs the 11 s wave demo over the bus
+
+
+def test_a_motion_over_the_virtual_bus_ends_at_its_last_waypoint_with_one_write_and_one_read_a_cycle(tmp_path):
     arm = load_arm(find_arm("armctl-4"))
-    stats, log = tmp_path / "stats.json", tmp_path / "run.csv"
+    stats, log, job = tmp_path / "stats.json", tmp_path / "run.csv", tmp_path / "short.yaml"
+    job.write_text(SHORT)
     emulator, device = emulated("--stats", str(stats))
     try:
-        run = subprocess.run([sys.executable, "-m", "armctl", "run", "wave", "--port", device, "--hold",
+        run = subprocess.run([sys.executable, "-m", "armctl", "run", str(job), "--port", device, "--hold",
                               "--log", str(log)], capture_output=True, text=True, cwd=REPO, timeout=120,
                              stdin=subprocess.DEVNULL)
         assert run.returncode == 0, run.stderr

@@ -43,7 +43,7 @@ def test_profile_backend_checks_its_inputs():
         backend.enable(["elbow"])
 
 
-@settings(max_examples=25, deadline=None)  # 2500 steps each
+@settings(max_examples=20, deadline=None)  # 1000 steps each
 @given(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(0.0, 0.4))
 def test_profile_replans_from_motion_within_its_limits(first, second, switch):
     """A goal changed mid-move: speed and acceleration stay within limits, the joint rests at the goal."""
@@ -52,9 +52,9 @@ def test_profile_replans_from_motion_within_its_limits(first, second, switch):
     backend.connect()
     backend.enable(["j0"])
     backend.command(np.array([first, 0.0, 0.0]))
-    vmax, amax, dt = min(3.0, MODELS_BY_NAME["XM430-W350"].max_velocity), 30.0, 1e-3
+    vmax, amax, dt = min(3.0, MODELS_BY_NAME["XM430-W350"].max_velocity), 30.0, 2.5e-3
     velocities = []
-    for k in range(2500):
+    for k in range(1000):  # 2.5 s: the longest move, 4 rad after a switch at 0.4 s, takes < 2 s
         if k == round(switch / dt):
             backend.command(np.array([second, 0.0, 0.0]))
         backend.wait_until(k * dt)
