@@ -114,11 +114,12 @@ class Plan:
         arriving = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
         angles = np.empty((len(t), len(self.arm.joints)))
         bounds = np.searchsorted(arriving, np.arange(1, len(times) + 1))  # t is sorted: one slice per segment
+        targets = self._ik_targets(t)  # every segment's at once: the paths are evaluated in one call each
         for k in range(1, len(times)):
             rows = slice(bounds[k - 1], bounds[k])
             if rows.start < rows.stop:
-                angles[rows] = self.arm.ik(self._ik_targets(t[rows]), previous=self.keyframes[k - 1].angles,
-                                           check_limits=False).angles
+                angles[rows] = self.arm.ik({name: target[rows] for name, target in targets.items()},
+                                           previous=self.keyframes[k - 1].angles, check_limits=False).angles
         return angles
 
     def _ik_targets(self, t: np.ndarray) -> dict[str, np.ndarray]:

@@ -8,6 +8,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from armctl.config.arm_file import load_arm
 from armctl.config.obstacles import Obstacle
@@ -123,6 +124,34 @@ def test_a_sequence_reports_its_first_collision_and_skips_repeated_samples():
     assert checker.first_collision(np.stack([clear] * 5)) is None
     found = checker.first_collision(np.stack([clear, clear, hit, hit]))
     assert found.index == 2 and found.contact.bodies == "forearm and table"
+
+
+@pytest.fixture(scope="module")
+def checkers():
+    """armctl-4's checker at its clearance, and one at half of it."""
+    checker = CollisionChecker(ARM4)
+    return checker, CollisionChecker(ARM4, clearance=checker.clearance / 2)
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_the_skipped_samples_of_a_sequence_are_clear_as_checking_each_would_find(checkers, seed):
+    """The skipped samples against checking every sample: a motion between two random
+    configurations (200 samples) is refused at the first sample that checking each finds, or
+    later only within CHECK_STEP (a quarter) of the clearance of travel, so where no pair is within
+    half the clearance; a motion passed has no sample with a pair within half the clearance."""
+    rng = np.random.default_rng(seed)
+    lower, upper = np.array([j.limits for j in ARM4.joints]).T
+    start, end = rng.uniform(lower, upper), rng.uniform(lower, upper)
+    motion = start + np.linspace(0.0, 1.0, 200)[:, None] * (end - start)
+    checker, half = checkers
+    found = checker.first_collision(motion)
+    each = [i for i, q in enumerate(motion) if checker.contacts(q)]
+    if found is None:
+        assert not any(half.contacts(q) for q in motion)
+    else:
+        assert each and found.index >= each[0] and checker.contacts(motion[found.index])
+        assert found.index == each[0] or not half.contacts(motion[each[0]])
 
 
 def test_the_simulation_model_keeps_no_margin_and_no_obstacles():
