@@ -34,7 +34,7 @@ def check_file(name: str, arm_override: str | None = None) -> list[str]:
     try:
         path = find_waypoints(name)
         if _kind(path) == "arm":
-            load_arm(path)
+            _check_arm(load_arm(path))
             return []
         job, spec = load_job(str(path), arm_override)
         plan(job, Arm.from_config(spec))
@@ -43,6 +43,18 @@ def check_file(name: str, arm_override: str | None = None) -> list[str]:
         return [str(p) for p in e.problems]
     except ArmctlError as e:
         return str(e).splitlines()
+
+
+def _check_arm(spec) -> None:
+    """What a run builds from an arm file beyond reading it: the kinematics, the simulation's
+    MuJoCo model and the collision check's (raises ArmctlError naming the file)."""
+    from armctl.kinematics.arm import Arm
+    from armctl.planning.planner import collision_checker
+    from armctl.scene.model import build_model
+
+    arm = Arm.from_config(spec)
+    build_model(spec)
+    collision_checker(arm, spec.obstacles, spec.clearance)
 
 
 @says_when_compiling

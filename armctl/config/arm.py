@@ -83,9 +83,19 @@ def check_axis(axis: np.ndarray) -> None:
         raise ValueError(f"expected a non-zero axis, got {_show_vector(axis)}")
 
 
+MIN_LINK_RADIUS = 0.001  # [m] thinner links give the simulation masses and inertias it refuses
+MAX_OFFSET = 5.0  # [m] per axis, a joint origin or the tool point: desk to lab-sized arms
+
+
 def check_link_radius(radius: float) -> None:
-    if not 0 < radius <= 0.1:
-        raise ValueError(f"expected a radius in metres, 0 < r <= 0.1, got {radius:g}")
+    if not MIN_LINK_RADIUS <= radius <= 0.1:
+        raise ValueError(f"expected a radius in metres, {MIN_LINK_RADIUS:g} <= r <= 0.1, got {radius:g}")
+
+
+def check_offset(vector: np.ndarray) -> None:
+    """A joint origin or the tool point [m]: each coordinate within +-MAX_OFFSET."""
+    if not np.all(np.abs(vector) <= MAX_OFFSET):
+        raise ValueError(f"expected metres within +-{MAX_OFFSET:g} m per axis, got {_show_vector(vector)}")
 
 
 def check_limits(limits: tuple[float, float], unit: AngleUnit = RADIAN) -> None:
@@ -197,6 +207,7 @@ class JointSpec(_ValueEquality):
         _apply(f"{what} axis", check_axis, axis)
         object.__setattr__(self, "axis", _frozen_vector(axis / np.linalg.norm(axis), 3, "axis"))
         object.__setattr__(self, "origin", _frozen_vector(self.origin, 3, f"{what} origin"))
+        _apply(f"{what} origin", check_offset, self.origin)
         limits = _frozen_vector(self.limits, 2, f"{what} limits")
         object.__setattr__(self, "limits", (float(limits[0]), float(limits[1])))
         _apply(f"{what} group", check_choice, self.group, GROUPS)
@@ -292,6 +303,7 @@ class ArmSpec(_ValueEquality):
     def __post_init__(self):
         object.__setattr__(self, "joints", tuple(self.joints))
         object.__setattr__(self, "tool", _frozen_vector(self.tool, 3, "tool"))
+        _apply("tool", check_offset, self.tool)
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
         _apply("link_radius", check_link_radius, self.link_radius)
         if not self.joints:

@@ -13,8 +13,8 @@ from typing import Any
 
 from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GROUPS, PROTOCOLS, UNITS, units_hint,
                                AngleUnit, ArmSpec, BusSpec, ChainEntry, JointSpec, ServoSpec,
-                               chain_problems, check_axis, check_choice, check_direction,
-                               check_limits, check_link_radius, check_positive, check_servo_id, check_speed,
+                               chain_problems, check_axis, check_choice, check_direction, check_limits,
+                               check_link_radius, check_offset, check_positive, check_servo_id, check_speed,
                                check_travel)
 from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
@@ -106,7 +106,7 @@ def _read_arm(root: Node, problems: Problems, path: Path) -> ArmSpec | None:
     joints_node = top.get("joints", required=True)
     items = sequence(joints_node, problems, at_least=1, what="joint") if joints_node else []
     read = [_read_joint(item, problems, unit) for item in items]
-    tool = top.required("tool", numbers(3))
+    tool = top.required("tool", checked(numbers(3), check_offset))
     link_radius = top.optional("link_radius", checked(number, check_link_radius), DEFAULT_LINK_RADIUS)
     clearance = read_clearance(top.get("clearance", required=False), problems)
     obstacles = read_obstacles(top.get("obstacles", required=False), unit or _FILE_UNITS, problems)
@@ -152,7 +152,7 @@ def _read_joint(node: Node, problems: Problems, unit: AngleUnit | None
     name = joint.required("name", text)
     group = joint.required("group", choice(*GROUPS))
     axis = joint.required("axis", checked(numbers(3), check_axis))
-    origin = joint.required("origin", numbers(3))
+    origin = joint.required("origin", checked(numbers(3), check_offset))
     limits = joint.required("limits", checked(_in_radians(numbers(2), shown),
                                               lambda v: check_limits(v, shown)))
     hint = units_hint([v / shown.radians for v in limits], shown, limits=True) if _valid(limits) and shown.name else ""

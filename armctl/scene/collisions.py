@@ -25,7 +25,7 @@ import numpy as np
 from armctl.config.arm import ArmSpec
 from armctl.config.obstacles import DEFAULT_CLEARANCE, TABLE, Obstacle
 from armctl.errors import ShapeError
-from armctl.scene.model import arm_spec, joint_qpos_indices, link_name
+from armctl.scene.model import arm_spec, compile_spec, joint_qpos_indices, link_name
 
 PART_NAMES = {"shoulder": "upper_arm", "elbow": "forearm", "wrist": "hand"}  # a group's last link
 BASE = "base"
@@ -99,7 +99,7 @@ def checking_model(arm: ArmSpec, obstacles: Iterable[Obstacle] = (), clearance: 
             _add_obstacle(holder, obstacle)
     for geom in spec.geoms:  # in the spec: MuJoCo sizes its bounding volumes by the margin at compile
         geom.margin, geom.gap = clearance, 0.0
-    return spec.compile()
+    return compile_spec(arm, spec)
 
 
 class CollisionChecker:

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from armctl.config.arm import ArmSpec
-from armctl.errors import HardwareError, ShapeError
+from armctl.errors import HardwareError, InputError, ShapeError
 from armctl.scene.actuators import ServoDynamics, servo_dynamics
 from armctl.resources import data_dir
 
@@ -223,11 +223,17 @@ def arm_spec(arm: ArmSpec, *, timestep: float | None = None, scene: bool = True)
 
 def build_model(arm: ArmSpec, *, timestep: float | None = None, scene: bool = True) -> mujoco.MjModel:
     """The compiled MjModel of `arm` (see `arm_spec`)."""
-    spec = arm_spec(arm, timestep=timestep, scene=scene)
+    return compile_spec(arm, arm_spec(arm, timestep=timestep, scene=scene))
+
+
+def compile_spec(arm: ArmSpec, spec: mujoco.MjSpec) -> mujoco.MjModel:
+    """`spec.compile()`; MuJoCo's refusal as bad input naming the arm file (nothing has moved)."""
     try:
         return spec.compile()
     except ValueError as e:
-        raise HardwareError(f"arm {arm.name}: MuJoCo cannot compile the generated model: {e}") from e
+        reason = " ".join(str(e).replace("Error:", "").split())
+        raise InputError(f"{arm.source or 'arm ' + arm.name}: MuJoCo cannot compile the model generated from "
+                         f"this arm: {reason}") from e
 
 
 def joint_qpos_indices(model: mujoco.MjModel, arm: ArmSpec) -> np.ndarray:

@@ -73,6 +73,28 @@ def test_arm_file_numbers_out_of_range_are_refused_at_load(tmp_path):
     assert re.search(r"file\.yaml:\d+: joints\[0\]\.axis\[1\]: too large: 1e\+308", said), said
 
 
+@pytest.mark.parametrize("old, new, where, message", [
+    ("origin: [0.03, 0, 0] ", "origin: [1.0e+9, 0, 0]", r":34: joints\[2\]\.origin",
+     r"expected metres within \+-5 m per axis, got \[1e\+09, 0, 0\]"),
+    ("name: armctl-4\n", "name: armctl-4\nlink_radius: 1.0e-9\n", r":8: link_radius",
+     r"expected a radius in metres, 0.001 <= r <= 0.1, got 1e-09"),
+])
+def test_arm_geometry_the_simulation_cannot_take_is_refused_at_load(tmp_path, old, new, where, message):
+    """A 1e9 m link planned and then ran into a tracking fault of 1.8e52°; a 1e-9 m link radius
+    passed `check` and then MuJoCo refused the model's masses in `run`."""
+    text = ARM.read_text()
+    assert old in text
+    said = problem_of(tmp_path, text.replace(old, new, 1), load_arm)
+    assert re.search(f"file\\.yaml{where}: {message}", said), said
+
+
+def test_check_of_an_arm_file_builds_what_a_run_builds(tmp_path):
+    from conftest import armctl_here
+
+    result = armctl_here("check", str(ARM))
+    assert (result.returncode, result.stdout) == (0, f"{ARM}: ok\n"), result.stderr
+
+
 @pytest.mark.parametrize("target, reason", [
     ("/dev/zero", "not a regular file"),
     ("{tmp}", "not a regular file"),
