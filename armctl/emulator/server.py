@@ -50,6 +50,10 @@ from armctl.emulator.servo import VirtualServo
 log = logging.getLogger(__name__)
 
 POLL = 0.005  # [s] select() timeout: how often the backend is advanced when the bus is idle
+# [s] ... when, besides, the arm rests (every joint slower than REST_SPEED, no profile under way):
+# a resting simulation catches up on a read in a few steps, and an idle bus costs ~1 % of a core
+REST_POLL = 0.05
+REST_SPEED = 0.05  # [rad/s] (a limp joint of the simulation creeps at ~0.007 rad/s on its stop)
 FRESH = 0.001  # [s] present registers older than this are refreshed before a packet that reads them
 LEAD = 0.0004  # [s] how long before a steady client's next read the idle bus advances (< FRESH)
 STALE_PARTIAL = 0.05  # [s] a partial packet older than this is dropped, as a servo times out
@@ -137,6 +141,7 @@ class BusServer:
         self.port = ""
         self._t0 = 0.0
         self.failure: Exception | None = None  # what stopped the serve thread, if anything did
+        self._still = False  # every joint slower than REST_SPEED at the last refresh
 
     # --- lifecycle --------------------------------------------------------------------
     def start(self) -> BusServer:
@@ -261,8 +266,9 @@ class BusServer:
         """Read packets and answer them.
 
         A packet that reads present registers gets them fresh (advanced within `FRESH`); other
-        packets do not wait for the backend (a goal's profile starts at the bus time it arrives).
-        An idle bus advances every `POLL`, and `LEAD` before a steady client's next read is due,
+        packets wait for the backend only when it is `POLL` behind (for faults due and watchdogs;
+        a goal's profile starts at the bus time it arrives). An idle bus advances every `POLL`
+        (`REST_POLL` while the arm rests), and `LEAD` before a steady client's next read is due,
         so that read usually finds the registers fresh and is answered at once.
         """
         reader = PacketReader()
@@ -270,7 +276,7 @@ class BusServer:
         cadence = ReadCadence()
         try:
             while not self._stop.is_set():
-                timeout = POLL
+                timeout = REST_POLL if self._resting() else POLL
                 if cadence.next_read - LEAD > last_advance:  # not advanced since the lead-in began
                     timeout = min(POLL, max(0.0, cadence.next_read - LEAD - time.monotonic()))
                 ready, _, _ = select.select([self._master], [], [], timeout)
@@ -289,11 +295,12 @@ class BusServer:
                 baudrate = line_speed(self._master)  # the client's, as it sent these bytes
                 reader.feed(data)
                 for packet in reader:
-                    if self._handler.needs_present(packet):
+                    reads = self._handler.needs_present(packet)
+                    if reads:
                         cadence.read_at(last_byte)
-                        if time.monotonic() - last_advance > FRESH:
-                            self._advance()
-                            last_advance = time.monotonic()
+                    if time.monotonic() - last_advance > (FRESH if reads else POLL):  # faults due, watchdogs
+                        self._advance()
+                        last_advance = time.monotonic()
                     self._handler.handle(packet, baudrate)
                     self.flush()
                 if reader.crc_failures:
@@ -347,8 +354,14 @@ class BusServer:
                 break
             start = reached
 
+    def _resting(self) -> bool:
+        """Whether the arm rests: every joint slower than REST_SPEED and no profile under way."""
+        t = self.backend.now()
+        return self._still and not any(servo.torque_on and servo.profile.ongoing(t) for servo in self.servos)
+
     def _sync_present(self) -> None:
         state = self.backend.read()
+        self._still = bool(np.all(np.abs(state.velocity) < REST_SPEED))
         for i, servo in enumerate(self.servos):
             effort = float(state.effort[i])
             servo.set_present(float(state.position[i]), float(state.velocity[i]), effort, state.time)

@@ -129,17 +129,19 @@ def test_goals_streamed_every_cycle_move_without_stopping(sdk):
     """Each new goal is planned from the setpoint's speed: the speed never drops to 0 on the way."""
     with VirtualBus(mixed_arm()) as bus:
         port, ph = sdk(bus)
-        ok(write(port, ph, 1, VELOCITY, 60))
-        ok(write(port, ph, 1, ACCELERATION, 60))
+        # 20 x 0.229 rpm = 313 ticks/s, full speed after t1 = 64 ms (the ratio of the two sets t1):
+        # slow enough that 40 cycles on a loaded machine (3.6 s at 30 ms each) stay inside the limits
+        ok(write(port, ph, 1, VELOCITY, 20))
+        ok(write(port, ph, 1, ACCELERATION, 20))
         ok(write(port, ph, 1, TORQUE, 1, 1))
         speeds, replanned = [], []
         for _ in range(40):
-            # each goal leads the setpoint by 300 ticks: beyond its braking distance (30) and 0.3 s of motion
+            # each goal leads the setpoint by 300 ticks: beyond its braking distance (10) and 0.9 s of motion
             ok(write(port, ph, 1, GOAL, sample(port, ph, 1).position_trajectory + 300))
             replanned.append(bus.servo(1).profile.pieces[0].velocity)
             speeds.append(sample(port, ph, 1).velocity_trajectory)
-        assert min(speeds) > 0 and min(speeds[len(speeds) // 2:]) == 60  # full speed after t1 = 64 ms
-        assert min(replanned[len(replanned) // 2:]) == pytest.approx(60 * PV_UNIT)  # not from rest
+        assert min(speeds) > 0 and min(speeds[len(speeds) // 2:]) == 20  # full speed after t1 = 64 ms
+        assert min(replanned[len(replanned) // 2:]) == pytest.approx(20 * PV_UNIT)  # not from rest
 
 
 def test_current_is_small_on_a_free_move_and_stall_against_an_obstacle(sdk):
