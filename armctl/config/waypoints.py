@@ -53,6 +53,15 @@ class ToolTarget:
 
 
 @dataclass(frozen=True)
+class JointPins:
+    """A `joints:` target: joint name -> the angle [rad] it is pinned at; other joints keep theirs."""
+
+    angles: dict[str, float]
+    line: int | None = None
+    lines: dict[str, int] = field(default_factory=dict)  # joint name -> line of its angle
+
+
+@dataclass(frozen=True)
 class Waypoint:
     """One entry of `waypoints:`; `time` and `duration` are [s], at most one of them given."""
 
@@ -61,6 +70,7 @@ class Waypoint:
     line: int | None
     groups: dict[str, GroupTarget] = field(default_factory=dict)
     tool: ToolTarget | None = None
+    joints: JointPins | None = None
     time: float | None = None  # absolute [s]
     duration: float | None = None  # [s] after the previous waypoint
     hold: float = 0.0  # [s] stay this long after arriving
@@ -154,18 +164,23 @@ def _waypoint(index: int, node: Node, unit: AngleUnit, problems: Problems) -> Wa
             groups[group] = _group_target(found, unit, problems)
     tool_node = entry.get("tool", required=False)
     tool = _tool_target(tool_node, unit, problems) if tool_node is not None else None
+    joints_node = entry.get("joints", required=False)
+    joints = _joint_pins(joints_node, unit, problems) if joints_node is not None else None
     entry.finish()
     if time is not None and duration is not None and INVALID not in (time, duration):
         problems.add(node, "give either time or duration, not both", field=f"{node.path}.duration")
     if tool is not None and groups:
         problems.add(tool_node, f"a tool target sets every group; remove {', '.join(groups)} "
                                 "or the tool target")
-    if not groups and tool is None and hold in (0.0, INVALID):
+    if tool is not None and joints is not None:
+        problems.add(joints_node, "a tool target sets every joint; remove joints or the tool target")
+    if not groups and tool is None and joints is None and hold in (0.0, INVALID):
         problems.add(node, "a waypoint needs a group target (shoulder, elbow, wrist), a tool target, "
-                           "or a hold")
+                           "a joints target, or a hold")
     return Waypoint(index=index, name=name if name is not INVALID else f"#{index}", line=node.line,
                     groups={k: v for k, v in groups.items() if v is not INVALID},
                     tool=tool if tool is not INVALID else None,
+                    joints=joints if joints is not INVALID else None,
                     time=None if time is INVALID else time,
                     duration=None if duration is INVALID else duration,
                     hold=0.0 if hold is INVALID else hold, easing=None if easing is INVALID else easing)
@@ -194,6 +209,23 @@ def _group_target(node: Node, unit: AngleUnit, problems: Problems):
     if q is INVALID or frame is INVALID:
         return INVALID
     return GroupTarget(orientation=q, frame=frame, angle=angle, line=node.line)
+
+
+def _joint_pins(node: Node, unit: AngleUnit, problems: Problems):
+    """`joints: {NAME: ANGLE, ...}` in the file's units; which names the arm has, the planner checks."""
+    spec = Mapping.of(node, problems)
+    if spec is None:
+        return INVALID
+    names = spec.keys()
+    if not names:
+        return problems.add(node, "expected at least one joint: {NAME: ANGLE, ...}")
+    angles = {name: spec.required(name, number) for name in names}
+    spec.finish()
+    if INVALID in angles.values():
+        return INVALID
+    hint_units(node, list(angles.values()), unit, problems)
+    return JointPins(angles={name: a * unit.radians for name, a in angles.items()}, line=node.line,
+                     lines={name: spec.where(name).line for name in names})
 
 
 def _tool_target(node: Node, unit: AngleUnit, problems: Problems):

@@ -390,6 +390,10 @@ class Mapping:
             self.problems.add(self.node, "required key is missing", field=self._path(key))
         return found
 
+    def keys(self) -> list[str]:
+        """Every key the mapping holds (its own, then those merged in), in file order."""
+        return list(self._values)
+
     def where(self, key: str) -> Node | None:
         """The value node under `key` (None if absent), for problems found after reading."""
         return self._values.get(key)

@@ -8,7 +8,9 @@ spherical spline), a 2-joint group's pointing direction on S² (geometric slerp)
 1-joint group's angle. Finally the whole path is solved by IK at `check_rate` and
 checked against joint limits and velocity limits: a segment the planner timed itself
 is stretched until it fits, a segment whose time the file fixed is refused, naming
-the segment, the joint and the speed it would need. Every waypoint's pose and then every
+the segment, the joint and the speed it would need. A segment arriving at a `joints:` pin
+whose IK along the path would end on another branch than the pin is interpolated in
+joint space instead (`Plan.joint_space`), so it ends exactly on the pin. Every waypoint's pose and then every
 check sample is checked for collisions (`armctl.scene.collisions`: the table, the arm
 itself, the obstacles of the arm and waypoint files, within their clearance).
 """
@@ -44,6 +46,7 @@ _CHECK_SAMPLES = 101  # fewest samples per moving segment in the post-IK check
 # long slow one costs no more than a quick one (0.09 ° per sample for a whole turn)
 _MOST_CHECK_SAMPLES = 4001
 MAX_DURATION = 24 * 3600.0  # [s] the longest motion planned
+_PIN_TOLERANCE = 1e-6  # [rad] a path's IK ending this close to a `joints:` pin ends on it
 _JUMP = math.radians(30.0)  # [rad] a joint step this large between two check samples is a jump
 # The free parameter's offsets tried, nearest first, when the default pose of a tool target
 # collides: every 10° round the circle (the elbow's swivel, or a planar arm's tool pitch).
@@ -87,6 +90,8 @@ class Plan:
     interpolation: str
     check_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
     check_angles: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (m, n) [rad]
+    # keyframes whose arriving segment is interpolated in joint space (a `joints:` pin on another branch)
+    joint_space: frozenset[int] = frozenset()
 
     @property
     def duration(self) -> float:
@@ -98,7 +103,14 @@ class Plan:
         if not clamp and (np.any(t < 0) or np.any(t > self.duration)):
             raise PlanningError(f"time outside the plan's range [0, {self.duration:g}] s")
         t = np.clip(t, 0.0, self.duration)
-        return {name: self._group_quaternion(name, t) for name in self.paths}
+        out = {name: self._group_quaternion(name, t) for name in self.paths}
+        if self.joint_space:
+            in_joint_space = np.isin(_arriving(self._times, t), list(self.joint_space))
+            if np.any(in_joint_space):
+                moved = self.arm.group_orientations(self._joint_space_angles(t[in_joint_space]))
+                for name, q in out.items():
+                    q[in_joint_space] = moved[name]
+        return out
 
     def joint_angles(self, t) -> np.ndarray:
         """(m, n) joint angles [rad] at sorted times t (m,) [s], clamped to [0, duration].
@@ -117,10 +129,28 @@ class Plan:
         targets = self._ik_targets(t)  # every segment's at once: the paths are evaluated in one call each
         for k in range(1, len(times)):
             rows = slice(bounds[k - 1], bounds[k])
-            if rows.start < rows.stop:
+            if rows.start < rows.stop and k in self.joint_space:
+                angles[rows] = self._joint_space_angles(t[rows])
+            elif rows.start < rows.stop:
                 angles[rows] = self.arm.ik({name: target[rows] for name, target in targets.items()},
                                            previous=self.keyframes[k - 1].angles, check_limits=False).angles
         return angles
+
+    @property
+    def _times(self) -> np.ndarray:
+        return np.array([k.time for k in self.keyframes])
+
+    @cached_property
+    def _joint_paths(self) -> list[AnglePath]:
+        """Each joint's angle through the keyframes, for the segments in `joint_space`."""
+        angles = np.stack([k.angles for k in self.keyframes])
+        easings = [k.easing for k in self.keyframes[1:]]
+        return [AnglePath(self._times, angles[:, j], interpolation=self.interpolation, easing=easings)
+                for j in range(self.arm.n)]
+
+    def _joint_space_angles(self, t: np.ndarray) -> np.ndarray:
+        """(..., n) joint angles [rad] at times t (...) [s], interpolated joint by joint."""
+        return np.stack([path.evaluate(t, clamp=True).angle for path in self._joint_paths], axis=-1)
 
     def _ik_targets(self, t: np.ndarray) -> dict[str, np.ndarray]:
         """What IK solves at times t: orientations, but a 2-joint group its pointing direction."""
@@ -173,6 +203,8 @@ def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanO
     try:
         if waypoint.tool is not None:
             return _resolve_tool(waypoint, arm, previous, where, problems, checker)
+        if waypoint.joints is not None:
+            angles = _pinned(waypoint, arm, angles, where, problems)
         for name, target in waypoint.groups.items():
             group = arm.groups.get(name)
             if group is None:
@@ -201,10 +233,33 @@ def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanO
     except PlanningError as e:  # JointLimitError and layouts IK cannot solve
         _fail(problems, where, waypoint, str(e))
     else:
-        contacts = checker.contacts(angles) if waypoint.groups else []  # a hold alone: checked before
+        contacts = checker.contacts(angles) if waypoint.groups or waypoint.joints else []  # a hold alone: checked before
         if contacts:
             _fail(problems, where, waypoint, f"this pose collides: {checker.describe(contacts[0])}")
     return angles
+
+
+def _pinned(waypoint: Waypoint, arm: Arm, angles: np.ndarray, where: str, problems: list[str]) -> np.ndarray:
+    """`angles` (n,) [rad] with the waypoint's `joints:` pins set; each pin refused (named by its field)
+    for a joint the arm lacks, one of a group the waypoint also targets, or one beyond its limits."""
+    pinned = angles.copy()
+    for name, angle in waypoint.joints.angles.items():
+        field = f"waypoints[{waypoint.index}].joints.{name}"
+        if name not in arm.joint_names:
+            _fail(problems, where, waypoint, f"{field}: the arm {arm.spec.name} has no joint {name} "
+                                             f"(joints: {', '.join(arm.joint_names)})")
+            continue
+        j = arm.joint_names.index(name)
+        group = arm.joints[j].group
+        if group in waypoint.groups:
+            _fail(problems, where, waypoint, f"{field}: {name} is a joint of the {group} group, which this "
+                                             f"waypoint also targets; give {group} or pin its joints, not both")
+        elif not arm.lower[j] <= angle <= arm.upper[j]:
+            _fail(problems, where, waypoint, f"{field}: {math.degrees(angle):.1f}° is outside its limits "
+                                             f"[{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]")
+        else:
+            pinned[j] = angle
+    return pinned
 
 
 def _resolve_tool(waypoint: Waypoint, arm: Arm, previous: np.ndarray, where: str, problems: list[str],
@@ -312,6 +367,7 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
     for _ in range(options.stretch_rounds):
         _check_duration(keyframes, where)
         result = _build(arm, keyframes, interpolation, easing)
+        result.joint_space = _joint_space_segments(result, options)
         stretched = _check(result, options, located, problems)
         if problems:
             raise PlanningError("\n".join(problems))
@@ -319,6 +375,9 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
             _check_collisions(result, checker, located, problems)
             if problems:
                 raise PlanningError("\n".join(problems))
+            for k in sorted(result.joint_space):
+                log.info("%s: interpolated in joint space: along the path of orientations the IK would arrive "
+                         "on another branch than the pinned joints", _segment_name(result.keyframes, k, located))
             return result
         keyframes = stretched
     raise PlanningError(f"{where}: the velocity limits could not be met after "
@@ -476,6 +535,22 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
              int(np.sum(stretch > 1.0)))
     return [Keyframe(k.name, float(nt), k.angles, k.timed_by, k.easing, k.waypoint)
             for k, nt in zip(frames, new_times)]
+
+
+def _joint_space_segments(result: Plan, options: PlanOptions) -> frozenset[int]:
+    """Keyframes arriving at a `joints:` pin whose segment, solved by IK along its orientation path
+    from the keyframe it leaves, would end on another branch (or 2π away) than the pin."""
+    frames, times = result.keyframes, result._times
+    found = set()
+    for k in range(1, len(frames)):
+        wp = frames[k].waypoint
+        if wp is None or wp.joints is None or frames[k].timed_by == "hold":
+            continue
+        t = np.linspace(times[k - 1], times[k], _check_samples(times[k - 1], times[k], frames[k].timed_by, options))
+        end = result.arm.ik(result._ik_targets(t), previous=frames[k - 1].angles, check_limits=False).angles[-1]
+        if np.max(np.abs(end - frames[k].angles)) > _PIN_TOLERANCE:
+            found.add(k)
+    return frozenset(found)
 
 
 def _check_samples(start: float, end: float, timed_by: str, options: PlanOptions) -> int:

@@ -103,6 +103,15 @@ def test_tool_targets_take_options_and_world_frames_are_kept(tmp_path):
     assert job.waypoints[2].groups["elbow"].frame == "world"
 
 
+def test_a_joints_target_reads_in_the_files_units(tmp_path):
+    job = load_waypoints(write(tmp_path, with_line(15, "  - joints: {shoulder_yaw: 30, elbow_pitch: -45}")))
+    pins = job.waypoints[3].joints
+    assert pins.angles == {"shoulder_yaw": pytest.approx(math.radians(30)),
+                           "elbow_pitch": pytest.approx(math.radians(-45))}
+    assert pins.line == 15 and pins.lines == {"shoulder_yaw": 15, "elbow_pitch": 15}
+    assert job.waypoints[3].groups == {} and job.waypoints[3].tool is None
+
+
 BAD = [
     (with_line(2, "units: degs"), ["w.yaml:2: units: expected one of deg, rad, got 'degs'"]),
     (with_line(3, "interpolation: bezier"),
@@ -142,9 +151,16 @@ BAD = [
      ["w.yaml:15: waypoints[3].tool: a tool target sets every group; remove shoulder or the tool target"]),
     (with_line(5, "  - nme: home"),
      ["w.yaml:5: waypoints[0].nme: unknown key; did you mean 'name'? expected one of name, time, duration, "
-      "hold, easing, shoulder, elbow, wrist, tool"]),
+      "hold, easing, shoulder, elbow, wrist, tool, joints"]),
     (BASE + "  - hold: 0\n", ["w.yaml:17: waypoints[4]: a waypoint needs a group target (shoulder, elbow, "
-                              "wrist), a tool target, or a hold"]),
+                              "wrist), a tool target, a joints target, or a hold"]),
+    (with_line(15, "  - tool: [0.22, 0.05, 0.18]\n    joints: {elbow_pitch: 10}"),
+     ["w.yaml:16: waypoints[3].joints: a tool target sets every joint; remove joints or the tool target"]),
+    (with_line(15, "  - joints: {elbow_pitch: ten}"),
+     ["w.yaml:15: waypoints[3].joints.elbow_pitch: expected a finite number, got 'ten'"]),
+    (with_line(15, "  - joints: {}"),
+     ["w.yaml:15: waypoints[3].joints: expected at least one joint: {NAME: ANGLE, ...}"]),
+    (with_line(15, "  - joints: [10, 20]"), ["w.yaml:15: waypoints[3].joints: expected a mapping, got a list of 2"]),
     ("arm: x.yaml\nwaypoints: []\n", ["w.yaml:2: waypoints: expected at least 1 waypoint, got 0"]),
     ("arm: x.yaml\n", ["w.yaml:1: waypoints: required key is missing"]),
     ("waypoints:\n  - shoulder: {quat: [1, 0, 0, 0]\n", None),  # YAML syntax: one problem with a line
