@@ -2,7 +2,8 @@
 
 Prints the device path (e.g. /dev/pts/5) as the first line of stdout and serves until
 Ctrl-C or SIGTERM (exit 0). With --stats FILE, the instruction counts are written there as
-JSON on exit.
+JSON on exit. With --lone-servo JOINT only that joint's servo is on the bus, as it leaves the
+factory (its model's default ID and Baud Rate: id 1 at 57600 bit/s): what `armctl setup` meets.
 """
 
 from __future__ import annotations
@@ -85,7 +86,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--overload-time", type=_non_negative, default=1.0, metavar="S",
                         help="seconds above stall torque before the overload error (default 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the fault random generator")
+    parser.add_argument("--lone-servo", metavar="JOINT",
+                        help="serve only JOINT's servo, with its factory id and baud rate (1 at 57600 bit/s), to "
+                             "rehearse `armctl setup`")
     parser.add_argument("--stats", type=Path, metavar="FILE", help="write instruction counts as JSON on exit")
+
+
+def as_shipped(arm, joint_name: str):
+    """An arm of `joint_name` alone whose servo has its model's factory ID (7) and Baud Rate (8);
+    ValueError naming the joints if the arm has no such joint."""
+    import dataclasses
+
+    from armctl.config.arm import BusSpec
+    from armctl.dynamixel.baud import BAUD_RATE_VALUES
+    from armctl.dynamixel.table import MODELS_BY_NAME
+
+    try:
+        joint = arm.joint(joint_name)
+    except KeyError as e:
+        raise ValueError(f"--lone-servo {joint_name}: {e.args[0]}") from None
+    model = MODELS_BY_NAME[joint.servo.model]
+    servo = dataclasses.replace(joint.servo, id=model.register("ID").default)
+    return dataclasses.replace(arm, joints=(dataclasses.replace(joint, servo=servo),), obstacles=(),
+                               bus=BusSpec(baudrate=BAUD_RATE_VALUES[model.register("Baud_Rate").default]))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -95,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         arm = load_arm(find_arm(args.arm))
+        if args.lone_servo:
+            arm = as_shipped(arm, args.lone_servo)
         faults = Faults(drop=args.drop, corrupt=args.corrupt, latency=args.latency / 1000.0,
                         removals=tuple(args.remove_servo), errors=tuple(args.error), seed=args.seed)
         ids = {j.servo.id for j in arm.joints}

@@ -40,35 +40,50 @@ def go_to(tmp_path: Path, device: str, **angles: float) -> None:
     assert run.returncode == 0, run.stderr
 
 
-def test_calibrate_makes_the_pose_read_zero_and_keeps_every_other_byte(tmp_path):
-    preset = find_arm("armctl-4")
-    out = tmp_path / "calibrated.yaml"
-    emulator, device = emulated("--ideal")  # ideal servos stay where they are with torque off
-    try:
-        go_to(tmp_path, device, shoulder_yaw=20, shoulder_pitch=-15, shoulder_roll=10, elbow_pitch=30)
-        result = armctl("calibrate", "--arm", "armctl-4", "--port", device, "--out", str(out), "--yes")
-        assert result.returncode == 0, result.stderr
-        assert re.search(r"shoulder_yaw\s+0\.000\s+20\.\d{3}  \+1", result.stdout), result.stdout
-        assert "torque is off" in result.stdout
-        calibrated = load_arm(out)
-        # with the new file the pose reads 0 within a tick
-        np.testing.assert_allclose(present_angles(device, calibrated), 0.0, atol=TICK)
-        # every byte but the offsets' numbers as it was, comments included
-        offsets = re.compile(r"offset: [-0-9.]+")
-        assert offsets.sub("offset: X", out.read_text()) == offsets.sub("offset: X", preset.read_text())
-        assert out.read_text() != preset.read_text()
+@pytest.fixture(scope="module")
+def ideal_bus():
+    """`armctl emulate --arm armctl-4 --ideal`: ideal servos stay where they are with torque off."""
+    emulator, device = emulated("--ideal")
+    yield device
+    emulator.send_signal(signal.SIGTERM)
+    emulator.wait(timeout=30)
+    assert emulator.returncode == 0
 
-        # a pose 40° round the yaw would put its ±150° limit at 190° from the servo's centre: refused
-        go_to(tmp_path, device, shoulder_yaw=40, shoulder_pitch=0, shoulder_roll=0, elbow_pitch=0)
-        refused = tmp_path / "refused.yaml"
-        result = armctl("calibrate", "--arm", "armctl-4", "--port", device, "--out", str(refused), "--yes")
-        assert result.returncode == 2 and not refused.exists()
-        assert result.stderr.startswith("armctl: joint shoulder_yaw: in this pose its servo reads 40.0° from "
-                                        "centre, and with that offset expected limits the servo can reach"), \
-            result.stderr
-    finally:
-        emulator.send_signal(signal.SIGTERM)
-        emulator.wait(timeout=30)
+
+@pytest.fixture
+def lone_servo():
+    """`armctl emulate --arm armctl-4 --lone-servo elbow_pitch`: one XM430-W350 as shipped, id 1 at 57600."""
+    emulator, device = emulated("--ideal", "--lone-servo", "elbow_pitch")
+    yield device
+    emulator.send_signal(signal.SIGTERM)
+    emulator.wait(timeout=30)
+    assert emulator.returncode == 0
+
+
+def test_calibrate_makes_the_pose_read_zero_and_keeps_every_other_byte(tmp_path, ideal_bus):
+    preset, device = find_arm("armctl-4"), ideal_bus
+    out = tmp_path / "calibrated.yaml"
+    go_to(tmp_path, device, shoulder_yaw=20, shoulder_pitch=-15, shoulder_roll=10, elbow_pitch=30)
+    result = armctl("calibrate", "--arm", "armctl-4", "--port", device, "--out", str(out), "--yes")
+    assert result.returncode == 0, result.stderr
+    assert re.search(r"shoulder_yaw\s+0\.000\s+20\.\d{3}  \+1", result.stdout), result.stdout
+    assert "torque is off" in result.stdout
+    calibrated = load_arm(out)
+    # with the new file the pose reads 0 within a tick
+    np.testing.assert_allclose(present_angles(device, calibrated), 0.0, atol=TICK)
+    # every byte but the offsets' numbers as it was, comments included
+    offsets = re.compile(r"offset: [-0-9.]+")
+    assert offsets.sub("offset: X", out.read_text()) == offsets.sub("offset: X", preset.read_text())
+    assert out.read_text() != preset.read_text()
+
+    # a pose 40° round the yaw would put its ±150° limit at 190° from the servo's centre: refused
+    go_to(tmp_path, device, shoulder_yaw=40, shoulder_pitch=0, shoulder_roll=0, elbow_pitch=0)
+    refused = tmp_path / "refused.yaml"
+    result = armctl("calibrate", "--arm", "armctl-4", "--port", device, "--out", str(refused), "--yes")
+    assert result.returncode == 2 and not refused.exists()
+    assert result.stderr.startswith("armctl: joint shoulder_yaw: in this pose its servo reads 40.0° from "
+                                    "centre, and with that offset expected limits the servo can reach"), \
+        result.stderr
 
 
 def test_calibrate_sets_each_direction_from_the_sense_of_a_move(tmp_path):
@@ -104,3 +119,39 @@ def test_calibrate_sets_each_direction_from_the_sense_of_a_move(tmp_path):
                                "seen from the tip of its axis [0, 0, 1]")
     text = calibrated_text(find_arm("armctl-4"), calibrations)
     assert "servo: {id: 4, model: XM430-W350, offset: 0, direction: -1}" in text
+
+
+def test_setup_gives_the_lone_servo_its_id_and_baud_and_scan_finds_it_there(lone_servo):
+    result = armctl("setup", "--arm", "armctl-4", "--port", lone_servo, "--joint", "elbow_pitch")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == ("elbow_pitch (XM430-W350): id 1 -> 4, baud 57600 -> 1000000; answers a ping at id 4, "
+                             "1000000 bit/s\n")
+    scan = armctl("scan", "--port", lone_servo, "--baud", "57600", "1000000")  # gone from the factory rate
+    assert scan.returncode == 0, scan.stderr
+    assert scan.stdout.splitlines()[1:] == [" 1000000    4  XM430-W350          45"]
+
+
+def test_setup_walks_through_the_joints_asking_to_connect_each(lone_servo):
+    """One servo stands in for each joint's in turn (armctl-4's are all XM430-W350s): renamed four times."""
+    result = armctl("setup", "--arm", "armctl-4", "--port", lone_servo, "--baud", "57600", "1000000",
+                    stdin="\n" * 4)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.count("Connect only ") == 4
+    assert result.stdout.startswith("Connect only shoulder_yaw's servo (XM430-W350; it becomes id 1 at 1000000 bit/s)")
+    changes = [line.split(": ", 1)[-1] for line in result.stdout.splitlines()]
+    assert changes == ["shoulder_yaw (XM430-W350): id 1, baud 57600 -> 1000000; answers a ping at id 1, 1000000 bit/s",
+                       "shoulder_pitch (XM430-W350): id 1 -> 2, baud 1000000; answers a ping at id 2, 1000000 bit/s",
+                       "shoulder_roll (XM430-W350): id 2 -> 3, baud 1000000; answers a ping at id 3, 1000000 bit/s",
+                       "elbow_pitch (XM430-W350): id 3 -> 4, baud 1000000; answers a ping at id 4, 1000000 bit/s"]
+    refused = armctl("setup", "--arm", "armctl-6", "--port", lone_servo, "--joint", "wrist_pitch", "--baud", "1000000")
+    assert refused.returncode == 2
+    assert refused.stderr == ("armctl setup: the servo on the bus (id 4 at 1000000) is a XM430-W350; the arm file "
+                              "gives wrist_pitch a XM430-W210: connect that one, or fix the arm file; nothing was "
+                              "changed\n")
+
+
+def test_setup_refuses_when_more_than_one_servo_answers(ideal_bus):
+    result = armctl("setup", "--arm", "armctl-4", "--port", ideal_bus, "--joint", "elbow_pitch", "--baud", "1000000")
+    assert result.returncode == 2
+    assert result.stderr == ("armctl setup: 4 servos answer (id 1 at 1000000, id 2 at 1000000, id 3 at 1000000, "
+                             "id 4 at 1000000); connect elbow_pitch's servo alone and try again; nothing was changed\n")

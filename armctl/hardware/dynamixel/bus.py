@@ -224,6 +224,21 @@ class DynamixelBus:
             _, error = self.transact(what, servo_id, call)
         self.check_error(servo_id, error, what)
 
+    def write_unanswered(self, servo_id: int, register: Register, value: int) -> None:
+        """Write one register without waiting for its status packet, then drain the line.
+
+        For ID (7) and Baud Rate (8): the reply, if the servo sends one, may carry the new id or
+        leave at the old rate, where the SDK would not take it for the answer. Confirm by a ping
+        at the new settings; an EEPROM register needs torque off first (it is locked while on)."""
+        data = list(register.encode(value))
+        what = f"writing {register.name} = {value}"
+        self.transact(what, servo_id, lambda: (None, self.handler.writeTxOnly(self.port, servo_id, register.address,
+                                                                               register.size, data), 0))
+        try:
+            self.drain()
+        except PORT_FAILURES as e:
+            raise self._port_failed(what, e) from e
+
     def torque(self, servo_id: int, on: bool) -> None:
         def call():
             result, error = self.handler.write1ByteTxRx(self.port, servo_id, TORQUE_ENABLE.address, int(on))
