@@ -53,10 +53,9 @@ def workdir(tmp_path_factory):
     return folder
 
 
-@pytest.fixture(scope="module")
-def virtual_bus(workdir):
-    """`armctl emulate --arm armctl-4` in the background; its device path."""
-    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4"],
+def emulator(*options: str):
+    """`armctl emulate --arm armctl-4 OPTIONS` in the background: yields its device path."""
+    process = subprocess.Popen([sys.executable, "-m", "armctl", "emulate", "--arm", "armctl-4", *options],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
                                stdin=subprocess.DEVNULL, env=dict(os.environ, PYTHONPATH=str(REPO)))
     device = process.stdout.readline().strip()
@@ -67,6 +66,28 @@ def virtual_bus(workdir):
     assert process.returncode == 0
 
 
+@pytest.fixture(scope="module")
+def virtual_bus(workdir):
+    """The MuJoCo arm's bus: the port of every README command but the two below."""
+    yield from emulator()
+
+
+@pytest.fixture(scope="module")
+def lone_servo_bus():
+    """`armctl setup` meets one servo as shipped (id 1 at 57600 bit/s), the README's elbow_pitch."""
+    yield from emulator("--ideal", "--lone-servo", "elbow_pitch")
+
+
+@pytest.fixture(scope="module")
+def resting_bus():
+    """`armctl calibrate` reads an arm held in its zero pose: ideal servos, which start there and stay."""
+    yield from emulator("--ideal")
+
+
+BUSES = {"armctl setup": "lone_servo_bus", "armctl calibrate": "resting_bus"}  # else virtual_bus
+ANSWERS = {"armctl calibrate": "\n" * 16}  # Enter at every prompt: the pose held, no joint moved
+
+
 def test_the_readme_shows_the_documented_commands():
     commands = " ".join(readme_commands())
     for sub in ("armctl run", "armctl plan", "armctl check", "armctl scan", "armctl emulate"):
@@ -74,16 +95,18 @@ def test_the_readme_shows_the_documented_commands():
 
 
 @pytest.mark.parametrize("command", readme_commands())
-def test_readme_command_runs(command, workdir, virtual_bus):
+def test_readme_command_runs(command, workdir, request):
     if command.startswith("armctl emulate"):  # serves until stopped: the fixture runs it
         assert command == "armctl emulate --arm armctl-4"
         return
+    prefix = " ".join(command.split()[:2])
+    bus = request.getfixturevalue(BUSES.get(prefix, "virtual_bus"))
     for port in PORTS:
-        command = command.replace(port, virtual_bus)
+        command = command.replace(port, bus)
     env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"), PYTHONPATH=str(REPO))
     argv = shlex.split(command)
     result = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, cwd=workdir,
-                            timeout=300, env=env, stdin=subprocess.DEVNULL)
+                            timeout=300, env=env, input=ANSWERS.get(prefix, ""))
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])
     assert "Traceback" not in result.stderr
     for flag in ("--plot", "--csv", "--log", "--snapshot"):

@@ -6,6 +6,8 @@ docs/en/dxl/x/xm430-w350/, "Control Table", "Operating Mode (11)", "Status Retur
 """
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -100,3 +102,18 @@ def test_register_encoding_is_little_endian_twos_complement():
     reg = MODELS_BY_NAME["XM430-W350"].register("Goal_Velocity")
     assert reg.encode(-2) == b"\xfe\xff\xff\xff" and reg.decode(b"\xfe\xff\xff\xff") == -2
     assert reg.range == (-(1 << 31), (1 << 31) - 1)
+
+
+def test_the_arm_file_docs_give_every_models_ratings_as_the_table_has_them():
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "arm-files.md").read_text()
+    section = docs.split("## Servo models")[1].split("\n## ")[0]
+    rows = {cells[0]: cells[1:] for cells in (
+        [c.strip() for c in line.strip("|").split("|")] for line in section.splitlines()
+        if re.match(r"\| X", line))}
+    assert set(rows) == set(MODELS_BY_NAME)
+    for name, model in MODELS_BY_NAME.items():
+        volts, rpm, degrees, stall, amps, grams = map(float, rows[name])
+        assert (volts, rpm, stall, amps, grams) == (model.nominal_voltage, pytest.approx(model.max_velocity / units.RPM),
+                                                   model.stall_torque, model.stall_current,
+                                                   pytest.approx(model.mass * 1000)), name
+        assert degrees == round(math.degrees(model.max_velocity)), name
