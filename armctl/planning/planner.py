@@ -539,17 +539,22 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
 
 def _joint_space_segments(result: Plan, options: PlanOptions) -> frozenset[int]:
     """Keyframes arriving at a `joints:` pin whose segment, solved by IK along its orientation path
-    from the keyframe it leaves, would end on another branch (or 2π away) than the pin."""
+    from the keyframe it leaves, would end on another branch (or 2π away) than the pin. Segments of
+    as many check samples are solved together, as one batch of paths."""
     frames, times = result.keyframes, result._times
-    found = set()
+    by_samples: dict[int, list[int]] = {}
     for k in range(1, len(frames)):
         wp = frames[k].waypoint
-        if wp is None or wp.joints is None or frames[k].timed_by == "hold":
-            continue
-        t = np.linspace(times[k - 1], times[k], _check_samples(times[k - 1], times[k], frames[k].timed_by, options))
-        end = result.arm.ik(result._ik_targets(t), previous=frames[k - 1].angles, check_limits=False).angles[-1]
-        if np.max(np.abs(end - frames[k].angles)) > _PIN_TOLERANCE:
-            found.add(k)
+        if wp is not None and wp.joints is not None and frames[k].timed_by != "hold":
+            count = _check_samples(times[k - 1], times[k], frames[k].timed_by, options)
+            by_samples.setdefault(count, []).append(k)
+    found = set()
+    for count, ks in by_samples.items():
+        t = np.linspace(times[np.array(ks) - 1], times[ks], count, axis=-1)  # (m, count)
+        start = np.stack([frames[k - 1].angles for k in ks])
+        ends = result.arm.ik(result._ik_targets(t), previous=start, check_limits=False).angles[:, -1]
+        pins = np.stack([frames[k].angles for k in ks])
+        found.update(k for k, off in zip(ks, np.max(np.abs(ends - pins), axis=-1)) if off > _PIN_TOLERANCE)
     return frozenset(found)
 
 
