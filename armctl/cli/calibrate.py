@@ -26,6 +26,8 @@ from armctl.cli.common import EXIT_FAULT, EXIT_OK, check_output_path, report, se
 from armctl.config.arm import UNITS, ArmSpec, ServoSpec, check_travel
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.arm_rewrite import rewrite_servos
+from armctl.dynamixel.baud import check_baud_rate
+from armctl.dynamixel.table import MODELS_BY_NAME
 from armctl.errors import ArmctlError, InputError, SetupError
 
 NAME = "calibrate"
@@ -182,6 +184,8 @@ def run(args) -> int:
         path = find_arm(args.arm)
         spec = load_arm(path)
         check_output_path("--out", args.out)
+        if args.baud is not None:
+            check_baud_rate(args.baud, [MODELS_BY_NAME[j.servo.model] for j in spec.joints])
         if Path(args.out).resolve() == path.resolve():
             raise InputError(f"--out {args.out}: is the arm file itself; write a new file, review it, then use it")
     except ArmctlError as e:

@@ -57,7 +57,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--arm", required=True, help="arm file or preset: the ids and the baud rate to give")
     parser.add_argument("--port", required=True, metavar="DEV", help="serial port of the bus, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, nargs="+", metavar="N",
-                        help="baud rates to look for the servo at [bit/s] (default: every rate its model has)")
+                        help="baud rates to look for the servo at [bit/s] (default: every rate its model has and "
+                             "dynamixel-sdk can open)")
     parser.add_argument("--joint", metavar="NAME", help="set up this joint's servo only (alone on the bus)")
     parser.add_argument("--yes", action="store_true", help="do not ask to connect each servo (all joints)")
 

@@ -64,6 +64,9 @@ def test_calibrate_makes_the_pose_read_zero_and_keeps_every_other_byte(tmp_path,
     preset, device = find_arm("armctl-4"), ideal_bus
     out = tmp_path / "calibrated.yaml"
     go_to(tmp_path, device, shoulder_yaw=20, shoulder_pitch=-15, shoulder_roll=10, elbow_pitch=30)
+    # the joints: file ended on its pin, read off the bus with the preset's offsets
+    np.testing.assert_allclose(present_angles(device, load_arm(preset)), np.radians([20, -15, 10, 30]),
+                               atol=math.radians(0.5))
     result = armctl("calibrate", "--arm", "armctl-4", "--port", device, "--out", str(out), "--yes")
     assert result.returncode == 0, result.stderr
     assert re.search(r"shoulder_yaw\s+0\.000\s+20\.\d{3}  \+1", result.stdout), result.stdout
@@ -122,7 +125,9 @@ def test_calibrate_sets_each_direction_from_the_sense_of_a_move(tmp_path):
 
 
 def test_setup_gives_the_lone_servo_its_id_and_baud_and_scan_finds_it_there(lone_servo):
-    result = armctl("setup", "--arm", "armctl-4", "--port", lone_servo, "--joint", "elbow_pitch")
+    # every rate the XM430 has is searched by the README's same command (tests/test_readme.py)
+    result = armctl("setup", "--arm", "armctl-4", "--port", lone_servo, "--joint", "elbow_pitch", "--baud", "57600",
+                    "1000000", "4000000")
     assert result.returncode == 0, result.stderr
     assert result.stdout == ("elbow_pitch (XM430-W350): id 1 -> 4, baud 57600 -> 1000000; answers a ping at id 4, "
                              "1000000 bit/s\n")

@@ -95,3 +95,18 @@ def test_bad_pins_are_refused_naming_the_field(tmp_path, pin, message):
     with pytest.raises(PlanningError) as info:
         planned(tmp_path, HOME + f"  - joints: {pin}\n")
     assert str(info.value).replace(str(tmp_path) + "/", "") == message
+
+
+def test_check_accepts_and_plan_v_names_the_joint_space_segment(tmp_path, capsys):
+    from armctl.cli import main
+
+    path = tmp_path / "w.yaml"
+    path.write_text(f"arm: armctl-4\nunits: deg\nwaypoints:\n{HOME}{OTHER_BRANCH}")
+    assert main(["check", str(path)]) == 0
+    assert capsys.readouterr().out == f"{path}: ok\n"
+    assert main(["plan", "-v", str(path)]) == 0
+    said = capsys.readouterr()
+    over = next(line for line in said.out.splitlines() if line.startswith("over "))
+    assert over.split()[-4:] == ["120.0°", "-100.0°", "120.0°", "0.0°"]
+    assert (f'armctl: info: {path}:6: segment waypoints[0] "home" → waypoints[1] "over": interpolated in joint '
+            "space") in said.err
