@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 import re
 import signal
@@ -18,6 +19,7 @@ from armctl.cli.calibrate import calibrate, calibrated_text
 from armctl.config import find_arm, load_arm
 from armctl.emulator import VirtualBus
 from armctl.hardware.dynamixel.backend import DynamixelBackend
+from conftest import armctl_here
 from test_cli_bus import emulated, present_angles
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,9 +28,14 @@ TICK = 2 * math.pi / 4096  # [rad] one position tick of an X-series servo
 pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 
-def armctl(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "armctl", *args], capture_output=True, text=True, cwd=REPO,
-                          timeout=120, input=stdin, stdin=None if stdin is not None else subprocess.DEVNULL)
+def armctl(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
+    """`armctl ARGS` in this process (`conftest.armctl_here`), with `stdin` what the user types."""
+    saved = sys.stdin
+    sys.stdin = io.StringIO(stdin)
+    try:
+        return armctl_here(*args, cwd=REPO)
+    finally:
+        sys.stdin = saved
 
 
 def go_to(tmp_path: Path, device: str, **angles: float) -> None:
