@@ -69,10 +69,10 @@ def zero_offsets(spec: ArmSpec, present: np.ndarray) -> np.ndarray:
     return offsets + directions * np.asarray(present, dtype=float)
 
 
-def check_pose(spec: ArmSpec, offsets: np.ndarray) -> None:
-    """SetupError for a joint whose limits, with the new offset, would leave the servo's range."""
-    for joint, offset in zip(spec.joints, offsets):
-        servo = ServoSpec(joint.servo.id, joint.servo.model, float(offset), joint.servo.direction)
+def check_pose(spec: ArmSpec, offsets: np.ndarray, directions) -> None:
+    """SetupError for a joint whose limits, with the new offset and direction, would leave the servo's range."""
+    for joint, offset, direction in zip(spec.joints, offsets, directions):
+        servo = ServoSpec(joint.servo.id, joint.servo.model, float(offset), int(direction))
         try:
             check_travel(joint.limits, servo)
         except ValueError as e:
@@ -110,11 +110,12 @@ def calibrate(backend, spec: ArmSpec, ask: Ask | None, say: Callable[[str], None
         ask(zero_pose_prompt(spec))
     zero = np.asarray(backend.read().position, dtype=float)
     offsets = zero_offsets(spec, zero)
-    check_pose(spec, offsets)
     directions = [j.servo.direction for j in spec.joints]
+    check_pose(spec, offsets, directions)  # before asking for any move
     if ask is not None:
         for i, joint in enumerate(spec.joints):
             directions[i] = _direction(backend, joint, i, zero[i], ask, say)
+        check_pose(spec, offsets, directions)  # asymmetric limits map elsewhere when mirrored
     return [JointCalibration(j.name, j.servo.offset, float(o), j.servo.direction, d)
             for j, o, d in zip(spec.joints, offsets, directions)]
 
@@ -167,13 +168,10 @@ def describe(calibrations: list[JointCalibration], units: str) -> str:
     width = max(len("joint"), *(len(c.name) for c in calibrations))
     lines = [f"{'joint':<{width}}  {'old offset':>12}  {'new offset':>12}  direction"]
     for c in calibrations:
-        turn = f"{c.old_direction:+d}" if c.direction == c.old_direction else f"{c.old_direction:+d} -> {c.direction:+d}"
-        lines.append(f"{c.name:<{width}}  {c.old_offset / unit.radians:12.3f}  {c.offset / unit.radians:12.3f}  {turn}")
+        turn = f"{c.old_direction:+d}" + ("" if c.direction == c.old_direction else f" -> {c.direction:+d}")
+        lines.append(f"{c.name:<{width}}  {c.old_offset / unit.radians:12.3f}  {c.offset / unit.radians:12.3f}  "
+                     f"{turn}")
     return "\n".join(lines)
-
-
-def _ask(prompt: str) -> str:
-    return input(prompt)
 
 
 def run(args) -> int:
@@ -193,7 +191,7 @@ def run(args) -> int:
     backend = DynamixelBackend(spec, args.port, baudrate=args.baud)
     try:
         backend.connect()
-        calibrations = calibrate(backend, spec, None if args.yes else _ask)
+        calibrations = calibrate(backend, spec, None if args.yes else input)
     except SetupError as e:
         backend.close()
         return report(e)

@@ -58,7 +58,6 @@ class JointPins:
 
     angles: dict[str, float]
     line: int | None = None
-    lines: dict[str, int] = field(default_factory=dict)  # joint name -> line of its angle
 
 
 @dataclass(frozen=True)
@@ -224,8 +223,7 @@ def _joint_pins(node: Node, unit: AngleUnit, problems: Problems):
     if INVALID in angles.values():
         return INVALID
     hint_units(node, list(angles.values()), unit, problems)
-    return JointPins(angles={name: a * unit.radians for name, a in angles.items()}, line=node.line,
-                     lines={name: spec.where(name).line for name in names})
+    return JointPins(angles={name: a * unit.radians for name, a in angles.items()}, line=node.line)
 
 
 def _tool_target(node: Node, unit: AngleUnit, problems: Problems):

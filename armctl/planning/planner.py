@@ -10,8 +10,8 @@ checked against joint limits and velocity limits: a segment the planner timed it
 is stretched until it fits, a segment whose time the file fixed is refused, naming
 the segment, the joint and the speed it would need. A segment arriving at a `joints:` pin
 whose IK along the path would end on another branch than the pin is interpolated in
-joint space instead (`Plan.joint_space`), so it ends exactly on the pin. Every waypoint's pose and then every
-check sample is checked for collisions (`armctl.scene.collisions`: the table, the arm
+joint space instead (`Plan.joint_space`), so it ends exactly on the pin. Every waypoint's
+pose and then every check sample is checked for collisions (`armctl.scene.collisions`: the table, the arm
 itself, the obstacles of the arm and waypoint files, within their clearance).
 """
 
@@ -233,7 +233,8 @@ def _resolved(waypoint: Waypoint, arm: Arm, previous: np.ndarray, options: PlanO
     except PlanningError as e:  # JointLimitError and layouts IK cannot solve
         _fail(problems, where, waypoint, str(e))
     else:
-        contacts = checker.contacts(angles) if waypoint.groups or waypoint.joints else []  # a hold alone: checked before
+        moved = waypoint.groups or waypoint.joints is not None
+        contacts = checker.contacts(angles) if moved else []  # a hold alone: checked before
         if contacts:
             _fail(problems, where, waypoint, f"this pose collides: {checker.describe(contacts[0])}")
     return angles
@@ -255,8 +256,8 @@ def _pinned(waypoint: Waypoint, arm: Arm, angles: np.ndarray, where: str, proble
             _fail(problems, where, waypoint, f"{field}: {name} is a joint of the {group} group, which this "
                                              f"waypoint also targets; give {group} or pin its joints, not both")
         elif not arm.lower[j] <= angle <= arm.upper[j]:
-            _fail(problems, where, waypoint, f"{field}: {math.degrees(angle):.1f}° is outside its limits "
-                                             f"[{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]")
+            _fail(problems, where, waypoint, f"{field}: {math.degrees(angle):.1f}° is outside its limits ["
+                                             f"{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]")
         else:
             pinned[j] = angle
     return pinned

@@ -108,7 +108,7 @@ def test_a_joints_target_reads_in_the_files_units(tmp_path):
     pins = job.waypoints[3].joints
     assert pins.angles == {"shoulder_yaw": pytest.approx(math.radians(30)),
                            "elbow_pitch": pytest.approx(math.radians(-45))}
-    assert pins.line == 15 and pins.lines == {"shoulder_yaw": 15, "elbow_pitch": 15}
+    assert pins.line == 15
     assert job.waypoints[3].groups == {} and job.waypoints[3].tool is None
 
 
