@@ -167,3 +167,24 @@ def test_setup_refuses_when_more_than_one_servo_answers(ideal_bus):
     assert result.returncode == 2
     assert result.stderr == ("armctl setup: 4 servos answer (id 1 at 1000000, id 2 at 1000000, id 3 at 1000000, "
                              "id 4 at 1000000); connect elbow_pitch's servo alone and try again; nothing was changed\n")
+
+
+def test_offsets_are_written_in_the_files_units_and_the_arm_file_itself_is_not_overwritten(tmp_path):
+    from armctl.cli.calibrate import JointCalibration
+
+    preset = find_arm("armctl-4").read_text()
+    in_radians = tmp_path / "rad.yaml"
+    in_radians.write_text(preset.replace("units: deg", "units: rad").replace("[-150, 150]", "[-2.6, 2.6]")
+                          .replace("[-110, 110]", "[-1.9, 1.9]").replace("[-145, 145]", "[-2.5, 2.5]")
+                          .replace("max_velocity: 180", "max_velocity: 3.1").replace("max_acceleration: 720",
+                                                                                     "max_acceleration: 12"))
+    spec = load_arm(in_radians)
+    calibrations = [JointCalibration(j.name, 0.0, 0.0, 1, 1) for j in spec.joints]
+    calibrations[1] = calibrations[1]._replace(offset=-0.1234567, direction=-1)
+    text = calibrated_text(in_radians, calibrations)
+    assert "servo: {id: 2, model: XM430-W350, offset: -0.123457, direction: -1}" in text
+    assert "servo: {id: 1, model: XM430-W350, offset: 0, direction: 1}" in text
+    refused = armctl("calibrate", "--arm", str(in_radians), "--port", "/dev/null", "--out", str(in_radians))
+    assert refused.returncode == 2
+    assert refused.stderr == (f"--out {in_radians}: is the arm file itself; write a new file, review it, "
+                              "then use it\n")
