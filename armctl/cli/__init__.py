@@ -14,7 +14,8 @@ import traceback
 
 from armctl import __version__
 
-COMMANDS = ("run", "plan", "check", "scan", "read", "torque", "move", "reboot", "emulate", "compile")
+COMMANDS = ("run", "plan", "check", "scan", "read", "torque", "move", "reboot", "emulate", "compile", "setup",
+            "calibrate")
 
 
 def _command_modules():

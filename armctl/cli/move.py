@@ -38,7 +38,7 @@ def goal(spec, targets: list[str], pose: str | None) -> dict[str, float]:
     if bool(targets) == bool(pose):
         raise InputError("give JOINT=ANGLE ... or --pose NAME (one of the two)")
     if pose:
-        return pose_waypoint(spec, pose, 0, "--pose").joints
+        return pose_waypoint(spec, pose, 0, "--pose").joints.angles
     unit, angles = spec.units, {}
     for item in targets:
         joint, _, value = item.partition("=")
@@ -60,7 +60,7 @@ def goal(spec, targets: list[str], pose: str | None) -> dict[str, float]:
 
 @says_when_compiling
 def run(args) -> int:
-    from armctl.config.waypoints import Waypoint
+    from armctl.config.waypoints import JointPins, Waypoint
     from armctl.kinematics.arm import Arm
     from armctl.planning.planner import plan
 
@@ -76,7 +76,7 @@ def run(args) -> int:
         return report(e)
 
     def from_present(present: np.ndarray):
-        target = Waypoint(0, f"pose {args.pose}" if args.pose else "move", None, joints=angles,
+        target = Waypoint(0, f"pose {args.pose}" if args.pose else "move", None, joints=JointPins(angles),
                           duration=args.duration)
         return plan([target], arm, start=present)  # a lead-in from the present angles, then the target held
 

@@ -171,13 +171,13 @@ def run(args) -> int:
 def pose_waypoint(spec, name: str, index: int, option: str):
     """A waypoint at the arm file's pose `name` (joints it does not name keep their angle);
     InputError naming the `option` (--end-pose, --pose) and the poses when the arm has none so called."""
-    from armctl.config.waypoints import Waypoint
+    from armctl.config.waypoints import JointPins, Waypoint
 
     try:
         angles = spec.pose(name)
     except KeyError as e:
         raise InputError(f"{option} {name}: {e.args[0]}") from None
-    return Waypoint(index, f"pose {name}", None, joints=angles)
+    return Waypoint(index, f"pose {name}", None, joints=JointPins(angles))
 
 
 def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:

@@ -390,9 +390,9 @@ class Mapping:
             self.problems.add(self.node, "required key is missing", field=self._path(key))
         return found
 
-    def keys(self) -> tuple[str, ...]:
-        """The keys the mapping gives, in file order (for mappings whose keys are names, not a schema)."""
-        return tuple(self._values)
+    def keys(self) -> list[str]:
+        """Every key the mapping holds (its own, then those merged in), in file order."""
+        return list(self._values)
 
     def where(self, key: str) -> Node | None:
         """The value node under `key` (None if absent), for problems found after reading."""

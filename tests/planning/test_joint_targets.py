@@ -1,5 +1,6 @@
-"""Joint-angle waypoint targets (what `armctl move` and `run --end-pose` plan) and `Plan.slowed`
-(`run --speed`): the planner's limits, speeds and collisions apply to them as to any waypoint."""
+"""What `armctl move` and `run --end-pose` / `--speed` ask of the planner beyond `joints:` pins
+(tests/planning/test_joint_pins.py): a pin planned from a start pose, the first waypoint's `duration`
+timing the move from there, a colliding pin refused, and `Plan.slowed`."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from armctl.config.waypoints import Waypoint
+from armctl.config.waypoints import JointPins, Waypoint
 from armctl.errors import PlanningError
 from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan
@@ -18,7 +19,7 @@ START = np.radians([10.0, 20.0, -5.0, -30.0])
 
 
 def target(**angles_deg) -> Waypoint:
-    return Waypoint(0, "move", None, joints={name: math.radians(a) for name, a in angles_deg.items()})
+    return Waypoint(0, "move", None, joints=JointPins({name: math.radians(a) for name, a in angles_deg.items()}))
 
 
 def test_a_joint_target_ends_on_the_asked_angles_and_keeps_the_others():
@@ -32,26 +33,22 @@ def test_a_joint_target_ends_on_the_asked_angles_and_keeps_the_others():
 
 
 def test_the_first_waypoints_duration_times_the_move_from_the_start():
-    timed = Waypoint(0, "move", None, joints={"shoulder_yaw": math.radians(30.0)}, duration=1.5)
+    timed = Waypoint(0, "move", None, joints=JointPins({"shoulder_yaw": math.radians(30.0)}), duration=1.5)
     motion = plan([timed], ARM, start=START)
     assert motion.keyframes[1].time == 1.5 and motion.keyframes[1].timed_by == "file"
-    too_fast = Waypoint(0, "move", None, joints={"shoulder_yaw": math.radians(140.0)}, duration=0.2)
+    too_fast = Waypoint(0, "move", None, joints=JointPins({"shoulder_yaw": math.radians(140.0)}),
+                       duration=0.2)
     with pytest.raises(PlanningError, match="shoulder_yaw would need .* give this segment at least"):
         plan([too_fast], ARM, start=START)
 
 
-@pytest.mark.parametrize("angles, message", [
-    ({"elbow": 0.1}, "has no joint elbow \\(joints: shoulder_yaw, shoulder_pitch, shoulder_roll, elbow_pitch\\)"),
-    ({"elbow_pitch": math.radians(170.0)}, "elbow_pitch: 170.*outside its limits"),
-    ({"shoulder_pitch": math.radians(100.0)}, "this pose collides: .*table"),
-])
-def test_a_bad_joint_target_is_refused_before_anything_moves(angles, message):
-    with pytest.raises(PlanningError, match=message):
-        plan([Waypoint(0, "move", None, joints=angles)], ARM, start=np.zeros(4))
+def test_a_pin_that_collides_is_refused_before_anything_moves():
+    with pytest.raises(PlanningError, match="this pose collides: .*table"):
+        plan([target(shoulder_pitch=100.0)], ARM, start=np.zeros(4))
 
 
 def test_slowed_takes_one_over_f_as_long_through_the_same_poses():
-    motion = plan([target(shoulder_yaw=40.0), Waypoint(1, "back", None, joints={"shoulder_yaw": 0.0})],
+    motion = plan([target(shoulder_yaw=40.0), Waypoint(1, "back", None, joints=JointPins({"shoulder_yaw": 0.0}))],
                   ARM, start=START)
     slow = motion.slowed(0.5)
     assert slow.duration == 2 * motion.duration
