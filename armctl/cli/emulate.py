@@ -107,7 +107,7 @@ def as_shipped(arm, joint_name: str):
         raise ValueError(f"--lone-servo {joint_name}: {e.args[0]}") from None
     model = MODELS_BY_NAME[joint.servo.model]
     servo = dataclasses.replace(joint.servo, id=model.register("ID").default)
-    return dataclasses.replace(arm, joints=(dataclasses.replace(joint, servo=servo),), obstacles=(),
+    return dataclasses.replace(arm, joints=(dataclasses.replace(joint, servo=servo),), obstacles=(), poses=(),
                                bus=BusSpec(baudrate=BAUD_RATE_VALUES[model.register("Baud_Rate").default]))
 
 

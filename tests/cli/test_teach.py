@@ -177,7 +177,9 @@ def test_offsets_are_written_in_the_files_units_and_the_arm_file_itself_is_not_o
     in_radians.write_text(preset.replace("units: deg", "units: rad").replace("[-150, 150]", "[-2.6, 2.6]")
                           .replace("[-110, 110]", "[-1.9, 1.9]").replace("[-145, 145]", "[-2.5, 2.5]")
                           .replace("max_velocity: 180", "max_velocity: 3.1").replace("max_acceleration: 720",
-                                                                                     "max_acceleration: 12"))
+                                                                                     "max_acceleration: 12")
+                          .replace("shoulder_pitch: -85", "shoulder_pitch: -1.48").replace("elbow_pitch: 140",
+                                                                                           "elbow_pitch: 2.44"))
     spec = load_arm(in_radians)
     calibrations = [JointCalibration(j.name, 0.0, 0.0, 1, 1) for j in spec.joints]
     calibrations[1] = calibrations[1]._replace(offset=-0.1234567, direction=-1)
