@@ -105,6 +105,7 @@ def compare(args: argparse.Namespace) -> int:
                 for servo_id, (number, firmware) in _answers(args.port, other).items():
                     elsewhere.setdefault(servo_id, (other, number, firmware))
     arm_file = spec.source or args.arm
+    setup = f"armctl setup --arm {args.arm} --port {args.port}"  # gives a lone servo its joint's id and baud
     differs = False
     print(f"{args.port} at {baud} bit/s against {spec.name} ({arm_file}):")
     width = max(len(j.name) for j in spec.joints)
@@ -119,11 +120,12 @@ def compare(args: argparse.Namespace) -> int:
                         f"{arm_file}, or fit a {expected} with id {servo_id}")
         elif servo_id in elsewhere:
             other, number, _ = elsewhere[servo_id]
-            line = (f"wrong baud: answers at {other} bit/s, not {baud}; set its Baud Rate to {baud} "
-                    f"(it is found with `armctl scan --port {args.port} --baud {other}`)")
+            line = (f"wrong baud: answers at {other} bit/s, not {baud}; set its Baud Rate to {baud}: connect it "
+                    f"alone, then `{setup} --joint {joint.name}`")
         else:
-            line = (f"missing: no servo {servo_id} answers at any baud rate; check its power and cable, and that "
-                    f"its ID is {servo_id} (`armctl scan --port {args.port}` lists the ids on the bus)")
+            line = (f"missing: no servo {servo_id} answers at any baud rate; check its power and cable; if it has "
+                    f"another id (`armctl scan --port {args.port}` lists them), connect it alone, then "
+                    f"`{setup} --joint {joint.name}`")
         differs |= not line.startswith("found")
         print(f"  {joint.name:<{width}}  id {servo_id:>3}  {line}")
     strays = sorted(set(found) - set(spec.servo_ids))

@@ -180,8 +180,9 @@ def test_scan_arm_names_a_missing_servo_a_wrong_model_a_wrong_baud_and_a_stray(d
     assert lines[2].startswith("  shoulder_pitch  id   2  wrong model: the bus reports XM430-W350; set `model: "
                                "XM430-W350` for joint shoulder_pitch")
     assert lines[3].startswith("  shoulder_roll   id   9  missing: no servo 9 answers at any baud rate")
-    assert lines[4].startswith("  elbow_pitch     id   4  wrong baud: answers at 57600 bit/s, not 1000000; set its "
-                               "Baud Rate to 1000000")
+    assert lines[4] == ("  elbow_pitch     id   4  wrong baud: answers at 57600 bit/s, not 1000000; set its Baud "
+                        f"Rate to 1000000: connect it alone, then `armctl setup --arm {tmp_path / 'wrong.yaml'} "
+                        f"--port {device} --joint elbow_pitch`")
     assert lines[5].startswith("  (none)          id   3  not in the arm file: XM430-W350")
     assert "the bus differs from the arm file" in err
 
