@@ -14,7 +14,7 @@ import traceback
 
 from armctl import __version__
 
-COMMANDS = ("run", "plan", "check", "scan", "emulate", "compile")
+COMMANDS = ("run", "plan", "plot", "check", "scan", "emulate", "compile")
 
 
 def _command_modules():

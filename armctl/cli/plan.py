@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from armctl.cli import viewing
 from armctl.cli.common import (EXIT_BAD_INPUT, EXIT_OK, check_output_path, load_job, report, says_when_compiling,
                                setup_logging)
 from armctl.errors import ArmctlError
@@ -22,6 +23,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--plot", metavar="PNG", help="draw joint angles and group speeds (needs matplotlib)")
     parser.add_argument("--csv", metavar="FILE", help="write the planned joint angles over time")
     parser.add_argument("-v", "--verbose", action="store_true", help="say what the planner adjusted")
+    viewing.add_arguments(parser, logs=False)
 
 
 def make_plan(args):
@@ -99,10 +101,12 @@ def write_plot(result, path: str) -> None:
 @says_when_compiling
 def run(args) -> int:
     setup_logging(args.verbose)
+    viewing.use_offscreen_gl(args)
     try:
         check_output_path("--csv", args.csv)
         check_output_path("--plot", args.plot)
-        result, _ = make_plan(args)
+        viewing.check(args)
+        result, job = make_plan(args)
         print(describe(result))
         for path, write in ((args.csv, write_csv), (args.plot, write_plot)):
             if path:
@@ -112,6 +116,11 @@ def run(args) -> int:
                     print(f"armctl: cannot write {path}: {e.strerror or e}", file=sys.stderr)
                     return EXIT_BAD_INPUT
                 print(f"wrote {path}")
+        try:
+            viewing.show_plan(args, result, result.arm.spec, job)
+        except OSError as e:
+            print(f"armctl: cannot write the recording or video: {e.strerror or e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     except ArmctlError as e:
         return report(e)
     return EXIT_OK

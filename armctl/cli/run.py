@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
 import sys
 
 import numpy as np
 
+from armctl.cli import viewing
 from armctl.cli.common import (EXIT_FAULT, EXIT_OK, check_output_path, load_job, report,
                                says_when_compiling, setup_logging)
 from armctl.dynamixel.baud import check_baud_rate
@@ -29,7 +29,6 @@ def add_arguments(parser) -> None:
     where.add_argument("--port", metavar="DEV", help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, metavar="N", help="bus baud rate (default: the arm file's)")
     parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="control rate (default 100)")
-    parser.add_argument("--log", metavar="FILE", help="CSV run log: t, <joint>_cmd, <joint>_meas [rad]")
     parser.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
     parser.add_argument("--viewer", action="store_true", help="show the MuJoCo viewer (needs a display)")
     parser.add_argument("--snapshot", metavar="PNG", help="render the final pose offscreen (simulation)")
@@ -44,6 +43,7 @@ def add_arguments(parser) -> None:
     rehearse.add_argument("--sim-block-joint", action="append", default=[], metavar="JOINT=LO:HI",
                           help="an obstacle stops the joint outside [LO, HI] degrees (repeatable)")
     parser.add_argument("-v", "--verbose", action="store_true", help="say what the planner adjusted")
+    viewing.add_arguments(parser, logs=True)
 
 
 def make_backend(args, spec):
@@ -68,9 +68,9 @@ def check_options(args) -> None:
                                 ("--tracking-time", args.tracking_time, "seconds")):
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"{option} {value:g}: expected a number of {unit}, 0 or more")
-    check_output_path("--log", args.log)
     check_output_path("--snapshot", args.snapshot)
-    from armctl.hardware.mujoco.backend import check_offscreen_rendering, display_available
+    viewing.check(args, simulation=not args.port)
+    from armctl.scene.rendering import check_offscreen_rendering, display_available
 
     if args.viewer and not args.port and sys.platform.startswith("linux") and not display_available():
         raise SetupError("--viewer needs a display (no DISPLAY or WAYLAND_DISPLAY is set); run without "
@@ -133,8 +133,7 @@ def run(args) -> int:
     from armctl.control.progress import progress_for
 
     setup_logging(args.verbose)
-    if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
+    viewing.use_offscreen_gl(args)
     try:  # everything that can be refused is refused here, before a backend exists
         check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
@@ -147,6 +146,7 @@ def run(args) -> int:
             _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=False if args.hold else None)
+        sinks = viewing.run_sinks(args, spec, job)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
     backend = make_backend(args, spec)
@@ -172,13 +172,18 @@ def run(args) -> int:
             present = np.asarray(backend.read().position, dtype=float)
             if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
                 planned = plan(job, arm, start=present)  # begin with a move from where the arm is
-            summary = execute(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
+            summary = execute(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
                               limits=limits, progress=progress_for(sys.stdout, planned.duration))
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
-            return _stopped(e, args, spec)
+            code = _stopped(e, args, spec)
+            if getattr(e, "summary", None) is not None:
+                _after_run(args, sinks, spec, job)
+            return code
     print(f"{job.path.name} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
+    if code := _after_run(args, sinks, spec, job):
+        return code
     if args.snapshot:
         try:
             snapshot(spec, planned.keyframes[-1].angles, args.snapshot)
@@ -186,6 +191,16 @@ def run(args) -> int:
             print(f"armctl: fault: the run completed, but the snapshot failed: {e}", file=sys.stderr)
             return EXIT_FAULT
         print(f"wrote {args.snapshot}")
+    return EXIT_OK
+
+
+def _after_run(args, sinks, spec, job) -> int:
+    """What the recording options wrote, and the video rendered; 0, or the exit code of a failed video."""
+    try:
+        viewing.after_run(args, sinks, spec, job)
+    except (SetupError, OSError) as e:
+        print(f"armctl: fault: the motion ended, but the video failed: {e}", file=sys.stderr)
+        return EXIT_FAULT
     return EXIT_OK
 
 

@@ -20,13 +20,15 @@ import logging
 import math
 import numbers
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from armctl.errors import HardwareError, InputError, PlanningError
-from armctl.control.runlog import OVERRUN_SHARE, RunLog, RunSummary, TrackingStats, overrun_warning, stats_dict
+from armctl.control.runlog import (OVERRUN_SHARE, Cycle, RunLog, RunSink, RunStart, RunSummary, TrackingStats,
+                                   overrun_warning, stats_dict)
 
 logger = logging.getLogger(__name__)
 
@@ -192,7 +194,7 @@ class _Cycles:
         self.loop_time = self.prepare_time = 0.0
         self.measured: np.ndarray | None = None
 
-    def execute(self, times: np.ndarray, targets: np.ndarray, start: np.ndarray, record: RunLog | None,
+    def execute(self, times: np.ndarray, targets: np.ndarray, start: np.ndarray, record: _Recording | None,
                 progress, realtime: bool) -> None:
         """Cycle k: clamp targets[k], command, wait for the next tick, read, check, log.
 
@@ -206,6 +208,7 @@ class _Cycles:
         previous = self.measured = start
         tick = self.t0 = backend.now()
         wall_tick = time.monotonic()
+        sent = 0.0  # [s] run clock of this cycle's command
         mark = time.perf_counter()
         for k, t in enumerate(times.tolist()):
             target = targets[k]
@@ -239,7 +242,9 @@ class _Cycles:
             error = np.abs(limited - measured)
             self.tracking.add(error)
             if record is not None:
-                record.write(t, limited, measured)
+                clock = reading.time - self.t0
+                record.write(Cycle(k, t, sent, clock, limited, reading))
+                sent = clock
             previous = limited
             self.watch.check(error, t)
             if progress is not None:
@@ -278,23 +283,46 @@ def _check_targets(times: np.ndarray, targets: np.ndarray, names) -> None:
                             "check the trajectory there; nothing was moved")
 
 
-def _open_log(path: str | Path, names: tuple[str, ...]) -> RunLog:
-    try:
-        return RunLog(path, names)
-    except OSError as e:
-        raise InputError(f"run log {path}: cannot write it ({e.strerror or e}); give a writable path; "
-                         "nothing was moved") from e
+class _Recording:
+    """The sinks of one run: opened before the first command, fed every cycle, and closed on every
+    way out with `summary` (set by `run` once it is known; else the loop's count so far)."""
+
+    def __init__(self, sinks: list[RunSink], loop: _Cycles):
+        self.sinks, self.loop = sinks, loop
+        self.opened: list[RunSink] = []
+        self.summary: RunSummary | None = None
+
+    def open(self, start: RunStart) -> None:
+        for sink in self.sinks:
+            try:
+                sink.open(start)
+            except OSError as e:
+                raise InputError(f"run log {sink.path}: cannot write it ({e.strerror or e}); give a writable "
+                                 "path; nothing was moved") from e
+            self.opened.append(sink)
+
+    def write(self, cycle: Cycle) -> None:
+        for sink in self.opened:
+            sink.write(cycle)
+
+    def close(self) -> None:
+        summary = self.summary or self.loop.summary("error", "the run ended before its summary was made")
+        for sink in reversed(self.opened):
+            sink.close(summary)
 
 
 def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path | None = None,
-        realtime: bool = False, limits: SafetyLimits = SafetyLimits(), progress=None) -> RunSummary:
+        sinks: Sequence[RunSink] = (), realtime: bool = False, limits: SafetyLimits = SafetyLimits(),
+        progress=None) -> RunSummary:
     """Execute `trajectory` on `backend` for `arm`; returns the RunSummary.
 
     trajectory: anything with `duration` [s] and `sample(t, clamp=True)` -> {group: (..., 4)}
     (armctl.trajectory.paths.Trajectory, armctl.planning.planner.Plan); arm: armctl.kinematics.arm.Arm; backend:
     an armctl.hardware Backend with the arm's joints, connected or not (run enters it as a
     context manager and closes it). rate [Hz]: cycle rate on the backend's clock; log: CSV run
-    log path (armctl.control.runlog); realtime: also pace the cycles to the monotonic wall clock (a
+    log path (armctl.control.runlog.RunLog); sinks: more recipients of every cycle
+    (armctl.control.runlog.RunSink, e.g. the MCAP log and Rerun recording of armctl.views),
+    opened before the first command and closed after the safe stop; realtime: also pace the cycles to the monotonic wall clock (a
     simulation otherwise runs as fast as it can); progress: an armctl.control.progress.Progress or None.
 
     Before any servo moves: InputError for a bad rate or a log that cannot be written,
@@ -323,7 +351,11 @@ def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path
         loop.prepare_time = time.perf_counter() - began
         _check_targets(times, targets, names)
         _check_start(np.clip(targets[0], loop.lower, loop.upper), present, loop.step, names, rate)
-        record = stack.enter_context(_open_log(log, names)) if log is not None else None
+        chosen = ([RunLog(log)] if log is not None else []) + list(sinks)
+        record = _Recording(chosen, loop) if chosen else None
+        if record is not None:
+            stack.callback(record.close)
+            record.open(RunStart(names, float(rate), time.time(), times, targets, trajectory, backend))
         stopped = "completed"
         if progress is not None:
             progress.start(len(times), float(trajectory.duration))
@@ -335,6 +367,8 @@ def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path
             logger.info("run stopped after %d of %d cycles: %s", loop.cycles, len(times), reason)
             torque = _safe_stop(backend, loop.lower, loop.upper, loop.measured, torque_off, cause=e)
             e.summary = dataclasses.replace(loop.summary(stopped, reason), torque=torque)
+            if record is not None:
+                record.summary = e.summary
             raise
         finally:
             loop.warn_clamps()
@@ -342,4 +376,7 @@ def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path
                 progress.finish(stopped)
         if torque_off:
             backend.disable()  # at the end pose; with torque on the joints hold the last command
-        return dataclasses.replace(loop.summary(stopped), torque="off" if torque_off else "held")
+        summary = dataclasses.replace(loop.summary(stopped), torque="off" if torque_off else "held")
+        if record is not None:
+            record.summary = summary
+        return summary

@@ -1,9 +1,16 @@
-"""The record of one controller run: a CSV log of every cycle and the run's summary.
+"""The record of one controller run: the sinks the loop feeds every cycle, the CSV log, the summary.
 
-Log columns: ``t`` [s] (trajectory time at which the cycle's command was sent), then
-``<joint>_cmd`` and ``<joint>_meas`` [rad] for every joint in chain order; ``_meas`` is the
-position read back at the end of that cycle (one period later). Rows are flushed as they are
-written, so a log is complete up to a fault or Ctrl-C.
+A sink (`RunSink`) is opened with a `RunStart` before the first command, given every `Cycle`
+as it ends and closed with the run's `RunSummary` on every way out, so a log is complete up to
+a fault or Ctrl-C. The loop takes a list of them; the CSV log (`RunLog`) is one, the views
+(MCAP, Rerun, video in `armctl.views`) are others.
+
+CSV columns, the unit in brackets in each name (a plain header line that pandas, numpy,
+PlotJuggler and spreadsheets read as it is; a comment line above it would be taken for the
+header by numpy's ``names=True`` and by PlotJuggler): ``t [s]`` (trajectory time at which the
+cycle's command was sent), then ``<joint>_cmd [rad]`` and ``<joint>_meas [rad]`` for every
+joint in chain order; ``_meas`` is the position read back at the end of that cycle (one period
+later). Rows are flushed as they are written.
 """
 
 from __future__ import annotations
@@ -13,7 +20,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -21,45 +28,85 @@ from armctl.errors import InputError, ShapeError
 
 CMD_SUFFIX = "_cmd"
 MEAS_SUFFIX = "_meas"
+TIME_COLUMN = "t [s]"
+ANGLE_UNIT = " [rad]"
+
+
+class RunStart(NamedTuple):
+    """What a sink is told when a run begins, before the first command."""
+
+    joint_names: tuple[str, ...]
+    rate: float  # [Hz]
+    wall_start: float  # [s] UNIX time when the run's clock was 0 (just before the first command)
+    times: np.ndarray  # (N,) [s] trajectory times of the planned cycles
+    targets: np.ndarray  # (N, n) [rad] the planned joint angles at those times (before clamping)
+    trajectory: object  # what is executed (a planning Plan also has `keyframes`)
+    backend: object  # the backend: a sink may read its `label`, and `current`, `status` where it has them
+
+
+class Cycle(NamedTuple):
+    """One cycle as it ended."""
+
+    index: int  # 0, 1, ...
+    t: float  # [s] trajectory time the command was sent at
+    sent: float  # [s] run clock when the command went out (the previous cycle's read; 0 first)
+    clock: float  # [s] run clock (the backend's, from the run's start) at the read
+    command: np.ndarray  # (n,) [rad] as sent, after the clamps
+    reading: object  # the backend's JointState: position [rad], velocity [rad/s], effort [N m]
+
+
+class RunSink(Protocol):
+    """A recipient of every cycle of a run (see the module doc); `cycles` counts those written."""
+
+    path: Path
+    cycles: int
+
+    def open(self, start: RunStart) -> None:
+        """Before the first command; OSError when its file cannot be written."""
+
+    def write(self, cycle: Cycle) -> None:
+        """One cycle, right after its read: cheap (the loop waits for it)."""
+
+    def close(self, summary: RunSummary) -> None:
+        """After the safe stop, with what the run did (partial after a fault)."""
 
 
 def log_columns(joint_names: Sequence[str]) -> list[str]:
-    """The header of a run log: ``t``, then ``<joint>_cmd``, ``<joint>_meas`` per joint."""
-    columns = ["t"]
+    """The header of a CSV run log: ``t [s]``, then ``<joint>_cmd [rad]``, ``<joint>_meas [rad]`` per joint."""
+    columns = [TIME_COLUMN]
     for name in joint_names:
-        columns += [name + CMD_SUFFIX, name + MEAS_SUFFIX]
+        columns += [name + CMD_SUFFIX + ANGLE_UNIT, name + MEAS_SUFFIX + ANGLE_UNIT]
     return columns
 
 
 class RunLog:
-    """A run log being written to `path` (CSV, see the module doc); a context manager."""
+    """The CSV run log (see the module doc), written to `path`: a `RunSink`."""
 
-    def __init__(self, path: str | Path, joint_names: Sequence[str]):
+    def __init__(self, path: str | Path):
         self.path = Path(path)
-        self.joint_names = tuple(joint_names)
+        self.cycles = 0
+        self._file = None
+
+    def open(self, start: RunStart) -> None:
+        self.joint_names = tuple(start.joint_names)
         self._file = self.path.open("w", newline="", encoding="utf-8")
         self._file.write(",".join(log_columns(self.joint_names)) + "\n")
         self._file.flush()
         self._row = "{:.6f}" + ",{!r}" * (2 * len(self.joint_names)) + "\n"
-        self.rows = 0
+        self._pairs = np.empty(2 * len(self.joint_names))
 
-    def write(self, t: float, command: np.ndarray, measured: np.ndarray) -> None:
-        """One cycle: time `t` [s], commanded and measured positions (n,) [rad]; flushed."""
-        pairs = np.empty(2 * len(self.joint_names))
-        pairs[0::2] = command
-        pairs[1::2] = measured
-        self._file.write(self._row.format(t, *pairs.tolist()))
+    def write(self, cycle: Cycle) -> None:
+        """One row: time `t` [s], commanded and measured positions [rad]; flushed."""
+        pairs = self._pairs
+        pairs[0::2] = cycle.command
+        pairs[1::2] = cycle.reading.position
+        self._file.write(self._row.format(cycle.t, *pairs.tolist()))
         self._file.flush()
-        self.rows += 1
+        self.cycles += 1
 
-    def close(self) -> None:
-        self._file.close()
-
-    def __enter__(self) -> RunLog:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def close(self, summary: RunSummary | None = None) -> None:
+        if self._file is not None:
+            self._file.close()
 
 
 class LoggedRun(NamedTuple):
@@ -72,14 +119,15 @@ class LoggedRun(NamedTuple):
 
 
 def read_run_log(path: str | Path) -> LoggedRun:
-    """Read a run log written by `RunLog` (ShapeError if its columns are not a run log's)."""
+    """Read a CSV run log written by `RunLog` (ShapeError if its columns are not a run log's)."""
     with Path(path).open(newline="", encoding="utf-8") as f:
         reader = csv.reader(f)
         header = next(reader, [])
         rows = [[float(x) for x in row] for row in reader]
-    names = tuple(c[: -len(CMD_SUFFIX)] for c in header[1::2])
+    names = tuple(c.removesuffix(ANGLE_UNIT).removesuffix(CMD_SUFFIX) for c in header[1::2])
     if not header or log_columns(names) != header:
-        raise ShapeError(f"{path}: expected the columns t, <joint>_cmd, <joint>_meas, ...; got {header}")
+        raise ShapeError(f"{path}: expected the columns {TIME_COLUMN}, <joint>{CMD_SUFFIX}{ANGLE_UNIT}, "
+                         f"<joint>{MEAS_SUFFIX}{ANGLE_UNIT}, ...; got {header}")
     data = np.array(rows, dtype=float).reshape(len(rows), len(header))
     return LoggedRun(names, data[:, 0], data[:, 1::2], data[:, 2::2])
 
@@ -156,6 +204,15 @@ def _plural(word: str, count) -> str:
     return word[:-3] + "y" if word.endswith("ies") else word[:-1] if word.endswith("s") else word
 
 
+def _plain(value):
+    """Backend counters (mappings of numbers, numpy scalars included) as plain Python values."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, np.generic):
+        return value.item()
+    return value if isinstance(value, (bool, int, float, str)) or value is None else str(value)
+
+
 @dataclasses.dataclass(frozen=True)
 class RunSummary:
     """What one run did. Per-joint arrays are (n,) in chain order; errors in [rad]."""
@@ -188,6 +245,18 @@ class RunSummary:
         if self.stopped not in STOP_REASONS:
             raise InputError(f"RunSummary.stopped: expected one of {', '.join(STOP_REASONS)}, "
                              f"got {self.stopped!r}")
+
+    def as_dict(self) -> dict[str, object]:
+        """The summary as plain numbers and strings (per joint: a mapping joint -> value), e.g. for YAML."""
+        per_joint = {"rms_error_deg": np.degrees(self.rms_error), "max_error_deg": np.degrees(self.max_error),
+                     "position_clamps": self.position_clamps, "velocity_clamps": self.velocity_clamps}
+        fields = {"stopped": self.stopped, "reason": self.reason, "cycles": self.cycles,
+                  "planned_cycles": self.planned_cycles, "rate_hz": float(self.rate), "duration_s": float(self.duration),
+                  "overruns": self.overruns, "torque": self.torque}
+        fields.update({key: {name: value.item() for name, value in zip(self.joint_names, values)}
+                       for key, values in per_joint.items()})
+        fields["backend"] = _plain(self.backend_stats)
+        return fields
 
     @property
     def clamps(self) -> dict[str, int]:

@@ -243,28 +243,41 @@ class FrameStates(NamedTuple):
     quats: np.ndarray  # (N, m, 4) (w, x, y, z), frame to world
 
 
+class FramePoser:
+    """MuJoCo's own forward kinematics (mj_kinematics) of every link and the tool site of `arm`
+    in `model` (the arm's model, alone or in a scene, with obstacles or not), reused call to call."""
+
+    def __init__(self, model: mujoco.MjModel, arm: ArmSpec):
+        self.arm = arm
+        self.model = model
+        self.data = mujoco.MjData(model)
+        self._qpos = joint_qpos_indices(model, arm)
+        self.body_ids = np.array([model.body(link_name(name)).id for name in arm.joint_names])
+        self._tool = model.site(TOOL_SITE).id
+        self.names = tuple(link_name(name) for name in arm.joint_names) + (TOOL_SITE,)
+
+    def __call__(self, angles: np.ndarray) -> FrameStates:
+        """angles: (N, n) or (n,) joint angles [rad] in chain order; a (n,) input gives N = 1."""
+        angles = np.atleast_2d(np.asarray(angles, dtype=float))
+        n = len(self.arm.joints)
+        if angles.ndim != 2 or angles.shape[1] != n:
+            raise ShapeError(f"angles: expected shape (N, {n}) for arm {self.arm.name}, got {np.shape(angles)}")
+        model, data = self.model, self.data
+        positions = np.empty((len(angles), n + 1, 3))
+        quats = np.empty((len(angles), n + 1, 4))
+        for k, q in enumerate(angles):
+            data.qpos[self._qpos] = q
+            mujoco.mj_kinematics(model, data)
+            positions[k, :n] = data.xpos[self.body_ids]
+            quats[k, :n] = data.xquat[self.body_ids]
+            positions[k, n] = data.site_xpos[self._tool]
+            mujoco.mju_mat2Quat(quats[k, n], data.site_xmat[self._tool])
+        return FrameStates(self.names, positions, quats)
+
+
 def mujoco_fk(arm: ArmSpec, angles: np.ndarray) -> FrameStates:
     """MuJoCo's own forward kinematics (mj_kinematics) of every link and the tool site.
 
     angles: (N, n) or (n,) joint angles [rad] in chain order; a (n,) input gives N = 1.
     """
-    angles = np.atleast_2d(np.asarray(angles, dtype=float))
-    n = len(arm.joints)
-    if angles.ndim != 2 or angles.shape[1] != n:
-        raise ShapeError(f"angles: expected shape (N, {n}) for arm {arm.name}, got {np.shape(angles)}")
-    model = build_model(arm, scene=False)
-    data = mujoco.MjData(model)
-    qpos_index = joint_qpos_indices(model, arm)
-    body_ids = [model.body(link_name(name)).id for name in arm.joint_names]
-    tool_id = model.site(TOOL_SITE).id
-    positions = np.empty((len(angles), n + 1, 3))
-    quats = np.empty((len(angles), n + 1, 4))
-    for k, q in enumerate(angles):
-        data.qpos[qpos_index] = q
-        mujoco.mj_kinematics(model, data)
-        positions[k, :n] = data.xpos[body_ids]
-        quats[k, :n] = data.xquat[body_ids]
-        positions[k, n] = data.site_xpos[tool_id]
-        mujoco.mju_mat2Quat(quats[k, n], data.site_xmat[tool_id])
-    names = tuple(link_name(name) for name in arm.joint_names) + (TOOL_SITE,)
-    return FrameStates(names, positions, quats)
+    return FramePoser(build_model(arm, scene=False), arm)(angles)

@@ -108,7 +108,7 @@ def test_the_log_header_is_exact(tmp_path, spec, arm):
     run(yaw_trajectory(5.0, 0.05, "minimum-jerk"), arm, MujocoBackend(spec), log=path)
     header = path.read_text().splitlines()[0]
     assert header == ",".join(log_columns(arm.joint_names))
-    assert header.startswith("t,shoulder_yaw_cmd,shoulder_yaw_meas,shoulder_pitch_cmd,")
+    assert header.startswith("t [s],shoulder_yaw_cmd [rad],shoulder_yaw_meas [rad],shoulder_pitch_cmd [rad],")
 
 
 def test_rms_tracking_error_is_within_the_servo_model_bound(wave_run, spec):

@@ -10,36 +10,69 @@ import numpy as np
 import pytest
 
 from armctl.errors import InputError, ShapeError
-from armctl.control.runlog import RunLog, RunSummary, TrackingStats, log_columns, read_run_log, stats_dict
+from armctl.control.runlog import (Cycle, RunLog, RunStart, RunSummary, TrackingStats, log_columns, read_run_log,
+                                   stats_dict)
+from armctl.hardware.backend import JointState
 
 NAMES = ("shoulder_yaw", "elbow_pitch")
 
 
-def test_columns_are_t_then_cmd_and_meas_per_joint():
-    assert log_columns(NAMES) == ["t", "shoulder_yaw_cmd", "shoulder_yaw_meas", "elbow_pitch_cmd",
-                                  "elbow_pitch_meas"]
+def start(names=NAMES) -> RunStart:
+    return RunStart(names, 100.0, 0.0, np.zeros(0), np.zeros((0, len(names))), None, None)
+
+
+def cycle(k: int, command, measured) -> Cycle:
+    reading = JointState(k * 0.01, np.asarray(measured), np.zeros(2), np.zeros(2))
+    return Cycle(k, k * 0.01, k * 0.01, (k + 1) * 0.01, np.asarray(command), reading)
+
+
+def test_columns_are_t_then_cmd_and_meas_per_joint_with_their_units():
+    assert log_columns(NAMES) == ["t [s]", "shoulder_yaw_cmd [rad]", "shoulder_yaw_meas [rad]",
+                                  "elbow_pitch_cmd [rad]", "elbow_pitch_meas [rad]"]
+
+
+def test_pandas_and_numpy_read_the_header_as_it_is(tmp_path):
+    """The units sit in the column names, so the readers people use need no option (docs/run-logs.md)."""
+    path = tmp_path / "run.csv"
+    log = RunLog(path)
+    log.open(start())
+    log.write(cycle(0, [0.1, 0.2], [0.3, 0.4]))
+    log.close()
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    assert table.dtype.names == ("t_s", "shoulder_yaw_cmd_rad", "shoulder_yaw_meas_rad", "elbow_pitch_cmd_rad",
+                                 "elbow_pitch_meas_rad") and table["elbow_pitch_meas_rad"] == 0.4
+    try:
+        import pandas
+    except ModuleNotFoundError:  # not a dependency of armctl's tests; checked where it is installed
+        return
+    frame = pandas.read_csv(path)
+    assert list(frame.columns) == log_columns(NAMES) and frame["elbow_pitch_meas [rad]"][0] == 0.4
 
 
 def test_rows_round_trip_exactly_and_are_on_disk_before_close(tmp_path):
     rng = np.random.default_rng(4)
     command, measured = rng.normal(size=(5, 2)), rng.normal(size=(5, 2))
     path = tmp_path / "run.csv"
-    with RunLog(path, NAMES) as log:
-        for k in range(5):
-            log.write(k * 0.01, command[k], measured[k])
-            # flushed every row: another reader sees it while the log is still open
-            assert len(path.read_text().splitlines()) == k + 2
+    log = RunLog(path)
+    log.open(start())
+    for k in range(5):
+        log.write(cycle(k, command[k], measured[k]))
+        # flushed every row: another reader sees it while the log is still open
+        assert len(path.read_text().splitlines()) == k + 2
+    log.close()
     back = read_run_log(path)
     assert back.joint_names == NAMES
     np.testing.assert_allclose(back.t, np.arange(5) * 0.01, atol=1e-6)
     np.testing.assert_array_equal(back.command, command)  # repr of a float round-trips exactly
     np.testing.assert_array_equal(back.measured, measured)
-    assert log.rows == 5
+    assert log.cycles == 5
 
 
 def test_an_empty_log_has_its_header_and_no_rows(tmp_path):
     path = tmp_path / "run.csv"
-    RunLog(path, NAMES).close()
+    log = RunLog(path)
+    log.open(start())
+    log.close()
     back = read_run_log(path)
     assert back.command.shape == (0, 2) and back.t.shape == (0,)
 
@@ -47,7 +80,7 @@ def test_an_empty_log_has_its_header_and_no_rows(tmp_path):
 def test_a_file_that_is_not_a_run_log_is_refused(tmp_path):
     path = tmp_path / "other.csv"
     path.write_text("time,a,b\n0,1,2\n")
-    with pytest.raises(ShapeError, match=r"expected the columns t, <joint>_cmd, <joint>_meas, \.\.\.; "
+    with pytest.raises(ShapeError, match=r"expected the columns t \[s\], <joint>_cmd \[rad\], <joint>_meas \[rad\], \.\.\.; "
                                          r"got \['time', 'a', 'b'\]"):
         read_run_log(path)
 

@@ -9,66 +9,24 @@ from __future__ import annotations
 
 import logging
 import math
-import os
-import struct
 import threading
 import time
-import zlib
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from armctl.config.arm import ArmSpec
-from armctl.errors import HardwareError, InputError, SetupError
+from armctl.errors import HardwareError, InputError
 from armctl.hardware.backend import BackendBase, JointState
 from armctl.scene.model import build_model, joint_qpos_indices
+from armctl.scene.rendering import display_available, framing_camera, offscreen_renderer, write_png
 
 logger = logging.getLogger(__name__)
 
-CAMERA = "overview"  # the scene's camera (sim/scene.xml)
 _STEP_TOLERANCE = 1e-6  # [timesteps] a clock this close below a target counts as there
-_OFFSCREEN_GL = ("egl", "osmesa")
 VIEWER_CLOSE_TIMEOUT = 5.0  # [s]
 REALTIME_SLACK = 0.1  # [s] realtime pacing that falls further behind the wall clock starts afresh
-
-
-def display_available() -> bool:
-    """True when a window can be opened: $DISPLAY or $WAYLAND_DISPLAY is set."""
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def offscreen_renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
-    """An offscreen `mujoco.Renderer` of `model`; SetupError (with the fix) when OpenGL cannot start."""
-    backend = os.environ.get("MUJOCO_GL", "").lower()
-    if backend not in _OFFSCREEN_GL and not display_available():
-        raise SetupError("offscreen rendering needs OpenGL: set MUJOCO_GL=egl (or osmesa) before "
-                         f"starting Python, or a display; MUJOCO_GL is {backend or 'unset'!r}")
-    model.vis.global_.offwidth = max(model.vis.global_.offwidth, width)
-    model.vis.global_.offheight = max(model.vis.global_.offheight, height)
-    try:
-        return mujoco.Renderer(model, height=height, width=width)
-    except Exception as e:  # mujoco raises plain Exceptions and FatalError from its GL setup
-        raise SetupError(f"offscreen rendering with MUJOCO_GL={backend or 'unset'} failed: {e}; "
-                         "install the GL library it needs (Debian: libegl1 for egl, libosmesa6 for osmesa)") from e
-
-
-def check_offscreen_rendering() -> None:
-    """SetupError unless an offscreen renderer can start (tried on an empty model, before a run)."""
-    offscreen_renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
-
-
-def write_png(path: Path, pixels: np.ndarray) -> None:
-    """Write (height, width, 3) uint8 RGB `pixels` as a PNG file."""
-    height, width, _ = pixels.shape
-    raw = b"".join(b"\x00" + row.tobytes() for row in np.ascontiguousarray(pixels, dtype=np.uint8))
-
-    def chunk(kind: bytes, body: bytes) -> bytes:
-        return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
-
-    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)  # 8-bit RGB, no interlace
-    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw))
-                     + chunk(b"IEND", b""))
 
 
 class MujocoBackend(BackendBase):
@@ -281,14 +239,14 @@ class MujocoBackend(BackendBase):
     # -- pictures ----------------------------------------------------------------------
 
     def render_png(self, path: str | Path, width: int = 640, height: int = 480) -> Path:
-        """Render the scene offscreen from the scene camera into the PNG file `path`.
+        """Render the scene offscreen, framed by `scene.rendering.framing_camera`, into the PNG file `path`.
 
         Needs an OpenGL context: MUJOCO_GL=egl or osmesa set before Python starts, or a display.
         """
         model, data = self._physics()
         renderer = offscreen_renderer(model, width, height)
         try:
-            renderer.update_scene(data, camera=CAMERA)
+            renderer.update_scene(data, camera=framing_camera(model, self.arm))
             pixels = renderer.render()
         finally:
             renderer.close()
