@@ -86,7 +86,7 @@ def test_readme_command_runs(command, workdir, virtual_bus):
                             timeout=300, env=env, stdin=subprocess.DEVNULL)
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])
     assert "Traceback" not in result.stderr
-    for flag in ("--plot", "--csv", "--log", "--snapshot"):
+    for flag in ("--plot", "--csv", "--log", "--snapshot", "--rerun-save", "--video", "--out"):
         if flag in argv:
             output = workdir / argv[argv.index(flag) + 1]
             if flag == "--snapshot" and "no snapshot" in result.stderr:

@@ -195,11 +195,11 @@ def run(args) -> int:
 
 
 def _after_run(args, sinks, spec, job) -> int:
-    """What the recording options wrote, and the video rendered; 0, or the exit code of a failed video."""
+    """What the recording options wrote, and the video rendered; 0, or the exit code of a failed view."""
     try:
         viewing.after_run(args, sinks, spec, job)
     except (SetupError, OSError) as e:
-        print(f"armctl: fault: the motion ended, but the video failed: {e}", file=sys.stderr)
+        print(f"armctl: fault: the motion ended, but a view failed: {e}", file=sys.stderr)
         return EXIT_FAULT
     return EXIT_OK
 

@@ -102,28 +102,34 @@ def run_sinks(args, spec, job) -> list:
 
 def after_run(args, sinks, spec, job) -> None:
     """Once the motion is over (completed or stopped): say what was written, render the video.
-    SetupError or OSError from the video."""
+    SetupError or OSError from the video, OSError for a Rerun recording that did not get through."""
     from armctl.views.video import StateRecorder, render_video
 
     for sink in sinks:
+        if getattr(sink, "error", ""):
+            raise OSError(f"the Rerun recording to {sink.where} did not get through: {sink.error}")
         if isinstance(sink, StateRecorder):
             if sink.cycles >= 2:
                 frames = render_video(spec, sink.clock, sink.angles, sink.path, obstacles=obstacles(job, spec),
                                       fps=args.fps)
                 print(f"wrote {sink.path} ({frames} frames at {args.fps:g} fps)")
-        elif sink.path.suffix in (".csv", ".mcap", ".rrd"):
+        elif sink.path is not None:
             print(f"wrote {sink.path} ({sink.cycles} cycles)")
         else:
-            print(f"sent {sink.cycles} cycles to {sink.path}")
+            print(f"sent {sink.cycles} cycles to {sink.where}")
 
 
 def show_plan(args, planned, spec, job) -> None:
     """`plan`'s Rerun recording and video of the planned motion (no backend)."""
     if args.rerun or args.rerun_save or args.rerun_connect:
-        from armctl.views.rerun_recording import record_plan
+        from armctl.views.rerun_recording import ViewerUnreachable, record_plan
 
-        samples = record_plan(planned, spec, obstacles(job, spec), save=args.rerun_save, spawn=args.rerun,
-                              connect=args.rerun_connect)
+        try:
+            samples = record_plan(planned, spec, obstacles(job, spec), save=args.rerun_save, spawn=args.rerun,
+                                  connect=args.rerun_connect)
+        except ViewerUnreachable as e:
+            raise SetupError(f"the Rerun recording did not get through: {e}; start a viewer (`rerun`) there, or "
+                             "save the recording with --rerun-save FILE.rrd") from e
         print(f"{'wrote ' + args.rerun_save if args.rerun_save else 'sent'} ({samples} samples)"
               + (f" to {args.rerun_connect}" if args.rerun_connect else ""))
     if args.video:

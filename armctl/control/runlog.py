@@ -56,9 +56,10 @@ class Cycle(NamedTuple):
 
 
 class RunSink(Protocol):
-    """A recipient of every cycle of a run (see the module doc); `cycles` counts those written."""
+    """A recipient of every cycle of a run (see the module doc); `cycles` counts those written,
+    `path` is the file it writes (None for a viewer it streams to)."""
 
-    path: Path
+    path: Path | None
     cycles: int
 
     def open(self, start: RunStart) -> None:

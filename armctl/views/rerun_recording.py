@@ -31,6 +31,21 @@ SEND_PERIOD = 0.25  # [s] of wall time between two sends of the cycles gathered 
 # entity costs ~0.5 ms whatever its rows, so a call per cycle would cost the loop ~10 ms a cycle)
 PLAN_RATE = 50.0  # [Hz] samples of a plan shown alone
 PATH_COLOR, PLAN_COLOR = (255, 160, 40), (80, 160, 255)
+FLUSH_TIMEOUT = 10.0  # [s] for the last data to reach the file or the viewer
+
+
+class ViewerUnreachable(RuntimeError):
+    """The recording could not be delivered (no viewer at the URL, a file that cannot be written)."""
+
+
+def _deliver(stream) -> None:
+    """Flush `stream` (ViewerUnreachable when its data cannot get through) and close its sinks."""
+    try:
+        stream.flush(timeout_sec=FLUSH_TIMEOUT)
+    except RuntimeError as e:  # rerun raises RuntimeError("gRPC has been unable to connect for 6s, ...")
+        raise ViewerUnreachable(str(e)) from e
+    finally:
+        stream.disconnect()
 
 
 def _xyzw(quaternions: np.ndarray) -> np.ndarray:
@@ -166,9 +181,11 @@ class RerunRecording:
                  connect: str | None = None):
         self.arm, self.obstacles = arm, tuple(obstacles)
         self.save, self.spawn, self.connect = save, spawn, connect
-        self.path = Path(save) if save is not None else Path(connect or "the Rerun viewer")
+        self.path = Path(save) if save is not None else None  # the .rrd file, if any
+        self.where = str(save) if save is not None else connect or "the Rerun viewer"
         self.cycles = 0
         self.stream = None
+        self.error = ""  # why the recording did not get through, when it did not
 
     def open(self, start: RunStart) -> None:
         self.scene = ArmScene(self.arm, self.obstacles)
@@ -219,9 +236,10 @@ class RerunRecording:
                 stream.log("arm/tool_path", rr.LineStrips3D([np.concatenate(self._tool)], colors=[PATH_COLOR]))
             level = "INFO" if summary.stopped == "completed" else "ERROR"
             stream.log("events", rr.TextLog(summary.render(), level=level))
-            stream.flush()
+            _deliver(stream)
+        except ViewerUnreachable as e:  # the run is over and stopped safely: say it, do not raise from the stop
+            self.error = str(e)
         finally:
-            self.stream.disconnect()
             self.stream = None
 
 
@@ -240,7 +258,6 @@ def record_plan(plan, arm, obstacles=(), *, save: str | Path | None = None, spaw
         indexes = _indexes(times, np.arange(len(times)))
         _send_scalars(stream, arm.joint_names, indexes, planned=angles)
         scene.send_poses(stream, indexes, angles)
-        stream.flush()
     finally:
-        stream.disconnect()
+        _deliver(stream)
     return len(times)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,7 @@ import pytest
 
 from armctl.cli import main
 
+REPO = Path(__file__).resolve().parents[2]
 INSTALL = "pip install 'armctl[viz]'"
 
 
@@ -89,3 +91,23 @@ def test_rerun_without_a_display_says_what_to_use_instead(capsys, monkeypatch):
         "armctl: --rerun starts a viewer and needs a display (no DISPLAY or WAYLAND_DISPLAY is set); save a "
         "recording with --rerun-save FILE.rrd, or send it to a viewer elsewhere with --rerun-connect URL; nothing "
         "was moved")
+
+
+def shell_commands(markdown: str) -> list[str]:
+    """The `armctl ...` lines of a page's ```sh blocks, comments cut."""
+    return [line.split("  #")[0].strip() for block in re.findall(r"```sh\n(.*?)```", markdown, flags=re.S)
+            for line in block.splitlines() if line.startswith("armctl ")]
+
+
+def test_the_commands_of_the_run_logs_page_are_the_readme_s():
+    """docs/run-logs.md shows the README's commands, so tests/test_readme.py runs each of them."""
+    page = shell_commands((REPO / "docs" / "run-logs.md").read_text())
+    assert page and set(page) <= set(shell_commands((REPO / "README.md").read_text()))
+
+
+def test_a_viewer_that_does_not_answer_is_a_setup_problem_not_a_traceback(short_file):
+    done = armctl("plan", "short.yaml", "--rerun-connect", "rerun+http://127.0.0.1:9/proxy", cwd=short_file.parent)
+    assert done.returncode == 2, done.stderr
+    assert "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith(
+        "armctl: the Rerun recording did not get through: gRPC has been unable to connect")
