@@ -21,6 +21,7 @@ from armctl.hardware.mujoco.backend import MujocoBackend
 from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan
 from armctl.scene.actuators import servo_dynamics
+from armctl.scene.model import mujoco_fk
 from armctl.views.mcap_log import McapLog, read_mcap_log
 from armctl.views.rerun_recording import RerunRecording
 from armctl.views.video import StateRecorder, frame_times
@@ -122,6 +123,30 @@ def test_the_rerun_recording_has_every_joint_and_link_once_a_cycle(recorded):
     assert {"/arm/world/base_servo", "/arm/shoulder_yaw_link/shoulder_yaw_servo", "/plan/tool_path",
             "/plan/waypoints"} <= static
     assert rows["/events"] == 1 and rows["/arm/tool_path"] == 1
+
+
+def recorded_column(path: Path, entity: str, column: str) -> np.ndarray:
+    """The values of `column` of `entity` in the .rrd `path`, ordered by the `cycle` timeline."""
+    import rerun as rr
+
+    cycles, values = [], []
+    for chunk in rr.chunk.RrdReader(path).stream():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            cycles += batch.column("cycle").to_pylist()
+            values += [row[0] for row in batch.column(column).to_pylist()]
+    return np.array(values)[np.argsort(cycles, kind="stable")]
+
+
+def test_the_rerun_recording_holds_the_measured_angles_and_places_the_tool_by_mujoco_s_kinematics(recorded):
+    folder, _, _, _ = recorded
+    csv = read_run_log(folder / "run.csv")
+    for j, joint in enumerate(csv.joint_names):
+        np.testing.assert_array_equal(recorded_column(folder / "run.rrd", f"/joints/{joint}/measured",
+                                                      "Scalars:scalars"), csv.measured[:, j])
+    tool = recorded_column(folder / "run.rrd", "/arm/tool", "Points3D:positions")
+    reference = mujoco_fk(load_arm("armctl-4"), csv.measured).positions[:, -1]
+    np.testing.assert_allclose(tool, reference, atol=1e-6)  # Rerun keeps positions in float32
 
 
 VIDEO_SCRIPT = """
