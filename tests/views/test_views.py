@@ -4,6 +4,7 @@ all of one short simulated run made once for the module."""
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -15,8 +16,9 @@ import yaml
 
 from armctl.config import load_arm
 from armctl.config.waypoints import load_waypoints
-from armctl.control.loop import run
+from armctl.control.loop import SafetyLimits, run
 from armctl.control.runlog import RunLog, read_run_log
+from armctl.errors import HardwareError
 from armctl.hardware.mujoco.backend import MujocoBackend
 from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan
@@ -191,3 +193,37 @@ def test_plot_draws_both_logs(recorded):
         out = folder / f"{log}.png"
         assert plot_log(folder / log, out) == summary.cycles
         assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+
+
+def test_a_fault_ends_every_log_complete_with_the_fault_in_it(short_file):
+    """The elbow blocked at 5° (it is to reach -20°) ends the run with a tracking fault (beyond 5° for 0.1 s); each sink is closed with the
+    partial summary: the MCAP /summary says fault, the Rerun events hold it as an error."""
+    import rerun as rr
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    folder = short_file.parent / "fault"
+    folder.mkdir()
+    spec = load_arm("armctl-4")
+    arm = Arm.from_config(spec)
+    planned = plan(load_waypoints(short_file), arm)
+    backend = MujocoBackend(spec)
+    sinks = [RunLog(folder / "f.csv"), McapLog(folder / "f.mcap", spec, "test"),
+             RerunRecording(spec, save=folder / "f.rrd")]
+    backend.connect()
+    backend.block_joint("elbow_pitch", -0.087, 0.087)
+    with pytest.raises(HardwareError, match="tracking fault on joint elbow_pitch") as caught:
+        run(planned, arm, backend, rate=RATE, sinks=sinks,
+            limits=SafetyLimits(tracking_error=math.radians(5), tracking_time=0.1))
+    summary = caught.value.summary
+    assert summary.stopped == "fault" and 0 < summary.cycles < summary.planned_cycles
+    assert [sink.cycles for sink in sinks] == [summary.cycles] * 3
+    assert len(read_run_log(folder / "f.csv").t) == summary.cycles
+    with (folder / "f.mcap").open("rb") as f:
+        (_, _, _, text), = make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/summary"])
+    assert yaml.safe_load(text.data)["stopped"] == "fault"
+    events = [chunk.to_record_batch() for chunk in rr.chunk.RrdReader(folder / "f.rrd").stream()
+              if chunk.entity_path == "/events"]
+    assert [batch.column("TextLog:level").to_pylist() for batch in events] == [[["ERROR"]]]
+    assert "tracking fault on joint elbow_pitch" in events[0].column("TextLog:text").to_pylist()[0][0]
