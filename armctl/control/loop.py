@@ -306,9 +306,16 @@ class _Recording:
             sink.write(cycle)
 
     def close(self) -> None:
+        """Close every opened sink, even after one fails; then raise the first failure."""
         summary = self.summary or self.loop.summary("error", "the run ended before its summary was made")
+        failures = []
         for sink in reversed(self.opened):
-            sink.close(summary)
+            try:
+                sink.close(summary)
+            except Exception as e:  # noqa: BLE001 — the others must still be closed
+                failures.append(e)
+        if failures:
+            raise failures[0]
 
 
 def run(trajectory, arm, backend, *, rate: float = DEFAULT_RATE, log: str | Path | None = None,

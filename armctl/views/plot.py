@@ -45,10 +45,11 @@ def plot_log(path: str | Path, out: str | Path | None = None, *, show: bool = Fa
     error = np.degrees(run.command - run.measured)
     for j, name in enumerate(run.joint_names):
         axis = axes[j]
-        line, = axis.plot(run.t, np.degrees(run.command[:, j]), ls="--", lw=1.2, label="commanded")
-        axis.plot(run.t, np.degrees(run.measured[:, j]), color=line.get_color(), lw=1.0, label="measured")
+        color = f"C{j % 10}"  # one colour a joint, the same in its axis and in the error axis
+        axis.plot(run.t, np.degrees(run.command[:, j]), color=color, ls="--", lw=1.2, label="commanded")
+        axis.plot(run.t, np.degrees(run.measured[:, j]), color=color, lw=1.0, label="measured")
         axis.set_ylabel(f"{name} [deg]", fontsize="small")
-        axes[n].plot(run.t, error[:, j], color=line.get_color(), lw=1.0, label=name)
+        axes[n].plot(run.t, error[:, j], color=color, lw=1.0, label=name)
     axes[0].legend(loc="best", fontsize="small")
     axes[n].set_ylabel("command − measured [deg]", fontsize="small")
     axes[n].legend(loc="best", fontsize="small", ncol=min(n, 4))
