@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import re
 import threading
+import time
 import uuid
 from pathlib import Path
 
@@ -51,6 +52,12 @@ def _deliver(stream) -> None:
 def _xyzw(quaternions: np.ndarray) -> np.ndarray:
     """(..., 4) (w, x, y, z) -> Rerun's (x, y, z, w)."""
     return np.roll(np.asarray(quaternions, dtype=float), -1, axis=-1)
+
+
+def _let_the_loop_run() -> None:
+    """Release the interpreter lock between two sends (~0.5 ms each): the control loop's thread,
+    woken from its wait, then gets it at once instead of after the 5 ms switch interval."""
+    time.sleep(0)
 
 
 def _entity(name: str) -> str:
@@ -135,6 +142,7 @@ class ArmScene:
         for i, link in enumerate(self.links):
             stream.send_columns(f"arm/{link}", indexes=indexes, columns=rr.Transform3D.columns(
                 translation=frames.positions[:, i], quaternion=_xyzw(frames.quats[:, i])))
+            _let_the_loop_run()
         tool = frames.positions[:, -1]
         stream.send_columns(f"arm/{TOOL_SITE}", indexes=indexes,
                             columns=rr.Points3D.columns(positions=tool).partition([1] * len(tool)))
@@ -160,6 +168,7 @@ def _send_scalars(stream, names, indexes, **series: np.ndarray) -> None:
         for label, values in series.items():
             stream.send_columns(f"joints/{_entity(name)}/{label}", indexes=indexes,
                                 columns=rr.Scalars.columns(scalars=values[:, i]))
+            _let_the_loop_run()
 
 
 def _indexes(clock: np.ndarray, cycles: np.ndarray):
