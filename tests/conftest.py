@@ -122,3 +122,26 @@ def mixed_arm() -> ArmSpec:
                         max_acceleration=30.0)
               for i, m in enumerate(models)]
     return ArmSpec("mixed", tuple(joints), [0, 0, 0.1])
+
+
+VIEWS_MOTION = """arm: armctl-4
+units: deg
+waypoints:
+  - name: home
+    time: 0
+    shoulder: {euler: [0, 0, 0], seq: ZYX}
+    elbow: {angle: 0}
+  - name: raised
+    time: 0.8
+    shoulder: {euler: [30, -25, 0], seq: ZYX}
+    elbow: {angle: -20}
+"""
+
+
+@pytest.fixture(scope="module")
+def short_file(tmp_path_factory):
+    """The short motion every views test records (0.8 s, two waypoints of armctl-4), in a fresh
+    folder of the module's: its path."""
+    path = tmp_path_factory.mktemp("views") / "short.yaml"
+    path.write_text(VIEWS_MOTION)
+    return path
