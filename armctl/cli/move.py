@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from armctl.cli import viewing
 from armctl.cli.common import load_arm_option, report, says_when_compiling, setup_logging
 from armctl.cli.run import add_execution_arguments, check_options, execute, pose_waypoint
 from armctl.config.arm import check_within
@@ -65,6 +66,7 @@ def run(args) -> int:
     from armctl.planning.planner import plan
 
     setup_logging(args.verbose)
+    viewing.use_offscreen_gl(args)  # before MuJoCo is imported (planning imports it)
     try:
         check_options(args)
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):

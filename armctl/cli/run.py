@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
 import sys
 
 import numpy as np
 
+from armctl.cli import viewing
 from armctl.cli.common import (EXIT_FAULT, EXIT_OK, check_output_path, load_job, report,
                                says_when_compiling, setup_logging)
 from armctl.dynamixel.baud import check_baud_rate
@@ -42,7 +42,6 @@ def add_execution_arguments(parser) -> None:
     where.add_argument("--port", metavar="DEV", help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, metavar="N", help="bus baud rate (default: the arm file's)")
     parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="control rate (default 100)")
-    parser.add_argument("--log", metavar="FILE", help="CSV run log: t, <joint>_cmd, <joint>_meas [rad]")
     parser.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
     parser.add_argument("--viewer", action="store_true", help="show the MuJoCo viewer (needs a display)")
     parser.add_argument("--snapshot", metavar="PNG", help="render the final pose offscreen (simulation)")
@@ -58,6 +57,7 @@ def add_execution_arguments(parser) -> None:
     rehearse.add_argument("--sim-block-joint", action="append", default=[], metavar="JOINT=LO:HI",
                           help="an obstacle stops the joint outside [LO, HI] degrees (repeatable)")
     parser.add_argument("-v", "--verbose", action="store_true", help="say what the planner adjusted")
+    viewing.add_arguments(parser, logs=True)
 
 
 def make_backend(args, spec, torque_off: bool):
@@ -83,9 +83,9 @@ def check_options(args) -> None:
                                 ("--tracking-time", args.tracking_time, "seconds")):
         if not (math.isfinite(value) and value >= 0):
             raise InputError(f"{option} {value:g}: expected a number of {unit}, 0 or more")
-    check_output_path("--log", args.log)
     check_output_path("--snapshot", args.snapshot)
-    from armctl.hardware.mujoco.backend import check_offscreen_rendering, display_available
+    viewing.check(args, simulation=not args.port)
+    from armctl.scene.rendering import check_offscreen_rendering, display_available
 
     if args.viewer and not args.port and sys.platform.startswith("linux") and not display_available():
         raise SetupError("--viewer needs a display (no DISPLAY or WAYLAND_DISPLAY is set); run without "
@@ -145,6 +145,7 @@ def run(args) -> int:
     from armctl.planning.planner import plan
 
     setup_logging(args.verbose)
+    viewing.use_offscreen_gl(args)  # before MuJoCo is imported (planning imports it)
     try:  # the files and the plan are refused here, before a backend exists
         check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
@@ -165,7 +166,7 @@ def run(args) -> int:
         return lead
 
     return execute(args, spec, arm, from_present, job.path.name,
-                   torque_off=spec.torque_off_on_exit and not args.hold)
+                   torque_off=spec.torque_off_on_exit and not args.hold, job=job)
 
 
 def pose_waypoint(spec, name: str, index: int, option: str):
@@ -180,17 +181,16 @@ def pose_waypoint(spec, name: str, index: int, option: str):
     return Waypoint(index, f"pose {name}", None, joints=JointPins(angles))
 
 
-def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:
+def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=None) -> int:
     """Connect the backend `args` ask for, hold the arm where it is (a simulation: at the arm's `home`
     pose), plan with `plan_from(present angles (n,) [rad]) -> Plan` (slowed by --speed), run it through
-    the control loop; print the summary. torque_off: the torque policy on every exit (False: the arm keeps
-    holding). The exit code (a refusal of the plan: 2, the arm not moved)."""
+    the control loop with the sinks the recording options ask for; print the summary. torque_off: the
+    torque policy on every exit (False: the arm keeps holding); job: the WaypointFile (its obstacles
+    for the views), None for a move. The exit code (a refusal of the plan: 2, the arm not moved)."""
     from armctl.control.loop import SafetyLimits
     from armctl.control.loop import run as loop_run
     from armctl.control.progress import progress_for
 
-    if args.snapshot and "MUJOCO_GL" not in os.environ and "mujoco" not in sys.modules:
-        os.environ["MUJOCO_GL"] = "egl"  # offscreen; MuJoCo reads this once, when it is imported
     try:  # everything else that can be refused is refused here, before a backend exists (options: the caller)
         faults = _rehearsed_faults(args, spec.joint_names)
         if faults and args.port:
@@ -199,6 +199,7 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:
             _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=torque_off)
+        sinks = viewing.run_sinks(args, spec, job)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
     backend = make_backend(args, spec, torque_off)
@@ -227,13 +228,18 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool) -> int:
             planned = plan_from(np.asarray(backend.read().position, dtype=float))
             if args.speed != 1.0:
                 planned = planned.slowed(args.speed)
-            summary = loop_run(planned, arm, backend, rate=args.rate, log=args.log,  # the backend paces itself
+            summary = loop_run(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
                                limits=limits, progress=progress_for(sys.stdout, planned.duration))
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
-            return _stopped(e, torque_off)
+            code = _stopped(e, torque_off)
+            if getattr(e, "summary", None) is not None:
+                _after_run(args, sinks, spec, job)
+            return code
     print(f"{title} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
+    if code := _after_run(args, sinks, spec, job):
+        return code
     if args.snapshot:
         try:
             snapshot(spec, planned.keyframes[-1].angles, args.snapshot)
@@ -248,6 +254,16 @@ def home_angles(spec) -> np.ndarray:
     """(n,) [rad] the arm's `home` pose (joints it does not name at 0)."""
     home = spec.pose("home")
     return np.array([home.get(name, 0.0) for name in spec.joint_names])
+
+
+def _after_run(args, sinks, spec, job) -> int:
+    """What the recording options wrote, and the video rendered; 0, or the exit code of a failed view."""
+    try:
+        viewing.after_run(args, sinks, spec, job)
+    except (SetupError, OSError) as e:
+        print(f"armctl: fault: the motion ended, but a view failed: {e}", file=sys.stderr)
+        return EXIT_FAULT
+    return EXIT_OK
 
 
 def _stopped(error: BaseException, torque_off: bool) -> int:

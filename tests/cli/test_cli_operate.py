@@ -52,11 +52,12 @@ def test_move_in_simulation_starts_at_home_and_ends_on_the_asked_angles(tmp_path
 
 
 def test_move_to_a_pose_with_release_ends_there_with_torque_off(tmp_path, capsys):
-    log = tmp_path / "rest.csv"
+    log, mcap = tmp_path / "rest.csv", tmp_path / "rest.mcap"  # run's recording options are move's too
     code, out, err = in_process(capsys, "move", "--pose", "rest", "--arm", "armctl-4", "--release",
-                                "--duration", "1.5", "--log", str(log))
+                                "--duration", "1.5", "--log", str(log), "--log", str(mcap))
     assert code == 0, err
     assert "torque: off" in out
+    assert f"wrote {mcap} (" in out and mcap.stat().st_size > 0
     run = read_run_log(log)
     np.testing.assert_allclose(run.command[-1], angles(ARM4.pose("rest")), atol=1e-9)
     assert run.t[-1] == pytest.approx(1.5)
