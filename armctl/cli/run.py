@@ -1,7 +1,12 @@
-"""`armctl run WAYPOINTS`: plan, then execute in simulation (default) or on servos (--port)."""
+"""`armctl run WAYPOINTS`: plan, then execute in simulation (default) or on servos (--port).
+
+`execute` is the one path from a plan to a moved arm (backend, signals, the present pose, the
+control loop with its safe stop and torque policy, the summary, the log), shared with `armctl move`.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
@@ -24,6 +29,14 @@ HELP = "plan and execute a waypoint file: in MuJoCo simulation by default, on Dy
 def add_arguments(parser) -> None:
     parser.add_argument("waypoints", metavar="WAYPOINTS", help="waypoint file, or a demo name (e.g. wave)")
     parser.add_argument("--arm", help="arm file or preset (overrides the waypoint file's `arm:`)")
+    parser.add_argument("--hold", action="store_true", help="keep torque on at the end (default: torque off)")
+    parser.add_argument("--end-pose", metavar="NAME", help="after the last waypoint go to this pose of the arm file "
+                                                           "(e.g. rest), then apply the torque policy")
+    add_execution_arguments(parser)
+
+
+def add_execution_arguments(parser) -> None:
+    """The options of every command that moves the arm through the control loop (`run`, `move`)."""
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--sim", action="store_true", help="run in MuJoCo simulation (the default)")
     where.add_argument("--port", metavar="DEV", help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0")
@@ -32,7 +45,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--realtime", action="store_true", help="pace the simulation to the wall clock")
     parser.add_argument("--viewer", action="store_true", help="show the MuJoCo viewer (needs a display)")
     parser.add_argument("--snapshot", metavar="PNG", help="render the final pose offscreen (simulation)")
-    parser.add_argument("--hold", action="store_true", help="keep torque on at the end (default: torque off)")
+    parser.add_argument("--speed", type=float, default=1.0, metavar="F",
+                        help="0 < F <= 1: every segment takes 1/F as long (default 1; try 0.25 on a new arm)")
     parser.add_argument("--tracking-error", type=float, default=15.0, metavar="DEG",
                         help="fault when |command - measured| of a joint stays above this (default 15)")
     parser.add_argument("--tracking-time", type=float, default=0.2, metavar="S",
@@ -46,13 +60,12 @@ def add_arguments(parser) -> None:
     viewing.add_arguments(parser, logs=True)
 
 
-def make_backend(args, spec):
-    """The backend the arguments ask for; nothing is connected yet."""
+def make_backend(args, spec, torque_off: bool):
+    """The backend the arguments ask for (torque off at close, or kept on); nothing is connected yet."""
     if args.port:
         from armctl.hardware.dynamixel.backend import DynamixelBackend
 
-        return DynamixelBackend(spec, args.port, baudrate=args.baud,
-                                hold_on_close=args.hold or not spec.torque_off_on_exit)
+        return DynamixelBackend(spec, args.port, baudrate=args.baud, hold_on_close=not torque_off)
     from armctl.hardware.mujoco.backend import MujocoBackend
 
     return MujocoBackend(spec, realtime=args.realtime, viewer=args.viewer)
@@ -62,6 +75,8 @@ def check_options(args) -> None:
     """InputError naming the option, in the user's units, for any option out of range; before any work."""
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise InputError(f"--rate {args.rate:g}: expected a positive number of Hz")
+    if not (math.isfinite(args.speed) and 0 < args.speed <= 1):
+        raise InputError(f"--speed {args.speed:g}: expected a fraction 0 < F <= 1 (0.5: every segment twice as long)")
     if not args.port and args.rate > MAX_SIM_RATE:
         raise InputError(f"--rate {args.rate:g}: the simulation runs at most {MAX_SIM_RATE:g} Hz")
     for option, value, unit in (("--tracking-error", args.tracking_error, "degrees"),
@@ -126,30 +141,68 @@ def _apply_faults(backend, faults) -> None:
 
 @says_when_compiling
 def run(args) -> int:
-    from armctl.control.loop import SafetyLimits
-    from armctl.control.loop import run as execute
     from armctl.kinematics.arm import Arm
     from armctl.planning.planner import plan
-    from armctl.control.progress import progress_for
 
     setup_logging(args.verbose)
-    viewing.use_offscreen_gl(args)
-    try:  # everything that can be refused is refused here, before a backend exists
+    viewing.use_offscreen_gl(args)  # before MuJoCo is imported (planning imports it)
+    try:  # the files and the plan are refused here, before a backend exists
         check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
+        if args.end_pose:
+            job = dataclasses.replace(job, waypoints=(*job.waypoints, pose_waypoint(spec, args.end_pose,
+                                                                                    len(job.waypoints), "--end-pose")))
         arm = Arm.from_config(spec)
         planned = plan(job, arm)
+    except (ArmctlError, ValueError) as e:
+        return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
+
+    def from_present(present: np.ndarray):
+        if np.max(np.abs(present - planned.keyframes[0].angles)) <= 1e-6:
+            return planned
+        lead = plan(job, arm, start=present)  # begin with a move from where the arm is
+        print(f"the arm is not at {job.waypoints[0].label}: a {lead.keyframes[1].time / args.speed:.2f} s move "
+              f"from where it is comes first ({lead.duration / args.speed:.2f} s in all)")
+        return lead
+
+    return execute(args, spec, arm, from_present, job.path.name,
+                   torque_off=spec.torque_off_on_exit and not args.hold, job=job)
+
+
+def pose_waypoint(spec, name: str, index: int, option: str):
+    """A waypoint at the arm file's pose `name` (joints it does not name keep their angle);
+    InputError naming the `option` (--end-pose, --pose) and the poses when the arm has none so called."""
+    from armctl.config.waypoints import JointPins, Waypoint
+
+    try:
+        angles = spec.pose(name)
+    except KeyError as e:
+        raise InputError(f"{option} {name}: {e.args[0]}") from None
+    return Waypoint(index, f"pose {name}", None, joints=JointPins(angles))
+
+
+def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=None) -> int:
+    """Connect the backend `args` ask for, hold the arm where it is (a simulation: at the arm's `home`
+    pose), plan with `plan_from(present angles (n,) [rad]) -> Plan` (slowed by --speed), run it through
+    the control loop with the sinks the recording options ask for; print the summary. torque_off: the
+    torque policy on every exit (False: the arm keeps holding); job: the WaypointFile (its obstacles
+    for the views), None for a move. The exit code (a refusal of the plan: 2, the arm not moved)."""
+    from armctl.control.loop import SafetyLimits
+    from armctl.control.loop import run as loop_run
+    from armctl.control.progress import progress_for
+
+    try:  # everything else that can be refused is refused here, before a backend exists (options: the caller)
         faults = _rehearsed_faults(args, spec.joint_names)
         if faults and args.port:
             raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
         if args.port:
             _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
-                              torque_off_on_exit=False if args.hold else None)
+                              torque_off_on_exit=torque_off)
         sinks = viewing.run_sinks(args, spec, job)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
-    backend = make_backend(args, spec)
+    backend = make_backend(args, spec, torque_off)
     with stop_on_signals(escape=lambda: _best_effort_torque_off(backend)):
         try:
             backend.connect()
@@ -169,18 +222,21 @@ def run(args) -> int:
             return EXIT_FAULT
         try:
             _apply_faults(backend, faults)
-            present = np.asarray(backend.read().position, dtype=float)
-            if np.max(np.abs(present - planned.keyframes[0].angles)) > 1e-6:
-                planned = plan(job, arm, start=present)  # begin with a move from where the arm is
-            summary = execute(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
-                              limits=limits, progress=progress_for(sys.stdout, planned.duration))
+            if not args.port:
+                backend.set_positions(home_angles(spec))
+            backend.enable()  # hold where the arm is while the plan is made from there: limp, it would sag
+            planned = plan_from(np.asarray(backend.read().position, dtype=float))
+            if args.speed != 1.0:
+                planned = planned.slowed(args.speed)
+            summary = loop_run(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
+                               limits=limits, progress=progress_for(sys.stdout, planned.duration))
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
-            code = _stopped(e, args, spec)
+            code = _stopped(e, torque_off)
             if getattr(e, "summary", None) is not None:
                 _after_run(args, sinks, spec, job)
             return code
-    print(f"{job.path.name} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
+    print(f"{title} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
     if code := _after_run(args, sinks, spec, job):
         return code
@@ -194,6 +250,12 @@ def run(args) -> int:
     return EXIT_OK
 
 
+def home_angles(spec) -> np.ndarray:
+    """(n,) [rad] the arm's `home` pose (joints it does not name at 0)."""
+    home = spec.pose("home")
+    return np.array([home.get(name, 0.0) for name in spec.joint_names])
+
+
 def _after_run(args, sinks, spec, job) -> int:
     """What the recording options wrote, and the video rendered; 0, or the exit code of a failed view."""
     try:
@@ -204,7 +266,7 @@ def _after_run(args, sinks, spec, job) -> int:
     return EXIT_OK
 
 
-def _stopped(error: BaseException, args, spec) -> int:
+def _stopped(error: BaseException, torque_off: bool) -> int:
     """Say what ended a run that had started, and what became of the torque; its exit code."""
     summary = getattr(error, "summary", None)
     if summary is not None:
@@ -221,7 +283,7 @@ def _stopped(error: BaseException, args, spec) -> int:
         if code == EXIT_FAULT:
             print(f"{ended}nothing was moved", file=sys.stderr)
         return code
-    torque = summary.torque or ("held" if args.hold or not spec.torque_off_on_exit else "not confirmed off")
+    torque = summary.torque or ("held" if not torque_off else "not confirmed off")
     advice = "" if torque in ("off", "held") else "; cut the servo power if the arm must go limp"
     print(f"{ended}motion stopped; torque {torque}{advice}", file=sys.stderr)
     return code

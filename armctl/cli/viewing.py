@@ -78,8 +78,9 @@ def check(args, *, simulation: bool = True) -> None:
 
 
 def obstacles(job, spec) -> tuple:
-    """The declared obstacles of the arm file and the waypoint file (what the planner checked)."""
-    return tuple(spec.obstacles) + tuple(job.obstacles)
+    """The declared obstacles of the arm file and the waypoint file (what the planner checked); job
+    None: a motion without a waypoint file (`armctl move`)."""
+    return tuple(spec.obstacles) + (tuple(job.obstacles) if job is not None else ())
 
 
 def run_sinks(args, spec, job) -> list:

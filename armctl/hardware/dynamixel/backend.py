@@ -29,7 +29,8 @@ from armctl.config.arm import ArmSpec, JointSpec
 from armctl.errors import HardwareError, InputError
 from armctl.hardware.backend import BackendBase, JointState
 from armctl.hardware.dynamixel.bus import DynamixelBus, check_latency_timer
-from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, MODELS_BY_NUMBER, ServoModel
+from armctl.hardware.dynamixel.servos import ServoInfo, fast_sync_read_usable, identified, rebooted
+from armctl.dynamixel.table import COMMON_REGISTERS, MODELS_BY_NAME, ServoModel
 from armctl.dynamixel.registers import Block, OperatingMode, Register, decode_hardware_error
 from armctl.dynamixel.units import (
     RETURN_DELAY_UNIT,
@@ -42,16 +43,6 @@ log = logging.getLogger(__name__)
 
 RETURN_DELAY_LSB_US = RETURN_DELAY_UNIT / 1e-6  # 2 [us] per LSB of Return_Delay_Time
 MAX_RETURN_DELAY_US = COMMON_REGISTERS["Return_Delay_Time"].range[1] * RETURN_DELAY_LSB_US  # 508 [us]
-_REBOOT_TIMEOUT = 2.0  # [s] for a rebooted servo to answer again
-
-
-class ServoInfo(NamedTuple):
-    """A servo as connect found it."""
-
-    id: int
-    joint: str
-    model: ServoModel
-    firmware: int
 
 
 class ServoStatus(NamedTuple):
@@ -178,13 +169,14 @@ class DynamixelBackend(BackendBase):
 
     # --- lifecycle ----------------------------------------------------------------------
     def _connect(self) -> None:
-        """Open the port, verify every servo's model, configure them with torque off."""
+        """Open the port, verify every servo's model, configure them (torque off where an EEPROM value
+        must change; a servo already configured keeps its torque, holding where it is)."""
         try:
             self._bus.open()
             self.latency_timer_ms = check_latency_timer(self._bus.port_name)
             self.servos = tuple(self._identify(j, m) for j, m in zip(self.arm.joints, self._models))
             if self._fast_choice is None:
-                self.fast_sync_read = all(s.firmware >= s.model.fast_sync_read_firmware for s in self.servos)
+                self.fast_sync_read = fast_sync_read_usable(self.servos)
             else:
                 self.fast_sync_read = self._fast_choice
             if not self.fast_sync_read:
@@ -204,28 +196,27 @@ class DynamixelBackend(BackendBase):
             raise
 
     def _identify(self, joint: JointSpec, expected: ServoModel) -> ServoInfo:
-        servo_id = joint.servo.id
-        number = self._bus.ping(servo_id)
-        self._reachable.append(servo_id)
-        if number != expected.number:
-            found = MODELS_BY_NUMBER.get(number)
-            reported = f"{found.name} (model {number})" if found else f"model {number}, unknown to armctl"
-            raise HardwareError(f"servo {servo_id}: arm file says {expected.name}, bus reports {reported}; "
-                                f"fix joint {joint.name}'s servo model or id in the arm file")
-        return ServoInfo(servo_id, joint.name, expected, self._bus.firmware(servo_id))
+        number = self._bus.ping(joint.servo.id)
+        self._reachable.append(joint.servo.id)
+        return identified(self._bus, joint, number)
 
     def _configure(self, servo: ServoInfo, joint: JointSpec) -> None:
         bus, reg, sid = self._bus, servo.model.register, servo.id
-        bus.torque(sid, False)  # EEPROM is locked while torque is on
-        bus.write(sid, reg("Drive_Mode"), 0)  # normal sense (the arm file mirrors), velocity-based profile
-        bus.write(sid, reg("Operating_Mode"), OperatingMode.POSITION)
-        bus.write(sid, reg("Return_Delay_Time"), int(self.return_delay_us // RETURN_DELAY_LSB_US))
+        eeprom = {"Drive_Mode": 0,  # normal sense (the arm file mirrors), velocity-based profile
+                  "Operating_Mode": OperatingMode.POSITION,
+                  "Return_Delay_Time": int(self.return_delay_us // RETURN_DELAY_LSB_US)}
         if self.write_position_limits:
             ticks = sorted(radians_to_ticks(np.array(joint.limits), offset=joint.servo.offset,
                                             direction=joint.servo.direction))
             low, high = (int(np.clip(t, 0, servo.model.resolution - 1)) for t in ticks)
-            bus.write(sid, reg("Max_Position_Limit"), high)
-            bus.write(sid, reg("Min_Position_Limit"), low)
+            eeprom.update(Max_Position_Limit=high, Min_Position_Limit=low)
+        # EEPROM is locked while torque is on: torque goes off only where a value must change, so an arm
+        # left holding (`armctl move`, `run --hold`) is not dropped by the next connect
+        changes = {name: value for name, value in eeprom.items() if bus.read(sid, reg(name)) != value}
+        if changes:
+            bus.torque(sid, False)
+        for name, value in changes.items():
+            bus.write(sid, reg(name), value)
         limit = bus.read(sid, reg("Velocity_Limit"))
         velocity = math.ceil(joint.max_velocity / servo.model.velocity_unit)
         if velocity > limit:
@@ -285,12 +276,7 @@ class DynamixelBackend(BackendBase):
         i = self._ids.index(servo_id) if servo_id in self._ids else None
         if i is None:
             raise InputError(f"servo {servo_id} is not in the arm; ids: {', '.join(map(str, self._ids))}")
-        self._bus.reboot(servo_id)
-        deadline = time.monotonic() + _REBOOT_TIMEOUT
-        while self._bus.find_silent([servo_id], tries=1) is not None:
-            if time.monotonic() > deadline:
-                raise HardwareError(f"{self._bus.servo(servo_id)}: no answer {_REBOOT_TIMEOUT} s after reboot")
-            time.sleep(0.01)
+        rebooted(self._bus, servo_id)
         self._configure(self.servos[i], self.arm.joints[i])
 
     # --- the control cycle --------------------------------------------------------------
