@@ -4,6 +4,8 @@ virtual bus standing in for the port) and the Python example. The two set-up com
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import shlex
@@ -13,6 +15,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from conftest import armctl_here
 
 REPO = Path(__file__).resolve().parents[1]
 README = (REPO / "README.md").read_text()
@@ -97,6 +101,21 @@ def resting_bus():
     yield from emulator("--ideal")
 
 
+# the commands that render (MuJoCo picks its OpenGL when first imported: MUJOCO_GL=egl here) run
+# in a process of their own; the others in this one (conftest.armctl_here)
+OWN_PROCESS = ("--video", "--snapshot", "--viewer", "--rerun")
+
+
+@contextlib.contextmanager
+def typed(text: str):
+    """`text` as what the user types (sys.stdin) for the duration."""
+    saved, sys.stdin = sys.stdin, io.StringIO(text)
+    try:
+        yield
+    finally:
+        sys.stdin = saved
+
+
 BUSES = {"armctl setup": "lone_servo_bus", "armctl calibrate": "resting_bus"}  # else virtual_bus
 ANSWERS = {"armctl calibrate": "\n" * 16}  # Enter at every prompt: the pose held, no joint moved
 
@@ -127,8 +146,12 @@ def test_readme_command_runs(command, workdir, request):
         assert first.startswith("joint") and watching.returncode == 0, (command, first, out[-2000:], err[-2000:])
         assert "Traceback" not in err
         return
-    result = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, cwd=workdir,
-                            timeout=300, env=env, input=ANSWERS.get(prefix, ""))
+    if any(flag in argv for flag in OWN_PROCESS):
+        result = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, cwd=workdir,
+                                timeout=300, env=env, input=ANSWERS.get(prefix, ""))
+    else:  # the same main() as `python -m armctl`, without a new interpreter's 2-4 s of start-up
+        with typed(ANSWERS.get(prefix, "")):
+            result = armctl_here(*argv[1:], cwd=workdir)
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])
     assert "Traceback" not in result.stderr
     for flag in ("--plot", "--csv", "--log", "--snapshot", "--rerun-save", "--video", "--out"):
