@@ -13,7 +13,6 @@ from armctl.config.waypoints import WaypointFile, load_waypoints
 from armctl.config.yamltree import UnreadableFile
 from armctl.resources import data_dir
 from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError, InputError, SetupError
-from armctl.kinematics.compiled import compile_notice
 
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERNAL = 70  # EX_SOFTWARE (sysexits.h): an uncaught exception, a bug in armctl
@@ -96,6 +95,8 @@ def says_when_compiling(command):
 
     @functools.wraps(command)
     def run(args) -> int:
+        from armctl.kinematics.compiled import compile_notice  # numba loads for the commands that solve IK
+
         with compile_notice(lambda line: print(f"armctl: {line}", file=sys.stderr, flush=True)):
             return command(args)
 
