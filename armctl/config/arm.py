@@ -69,6 +69,22 @@ def check_choice(value, choices: Sequence, what: str = "") -> None:
         raise ValueError(f"expected {what + ': ' if what else ''}one of {listed}, got {value!r}")
 
 
+def at_least_zero(what: str, unit: str = ""):
+    """The rule "value >= 0" for a quantity `what` ("a distance") in `unit` (" [m]")."""
+    def rule(value: float) -> None:
+        if value < 0:
+            raise ValueError(f"expected {what} ≥ 0{unit}, got {value:g}")
+    return rule
+
+
+def above_zero(what: str, unit: str = ""):
+    """The rule "value > 0" for a quantity `what` ("a length") in `unit` (" [m]")."""
+    def rule(value: float) -> None:
+        if not value > 0:
+            raise ValueError(f"expected {what} > 0{unit}, got {value:g}")
+    return rule
+
+
 def check_servo_id(servo_id: int) -> None:
     low, high = SERVO_IDS
     if not low <= servo_id <= high:

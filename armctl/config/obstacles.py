@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from armctl import rotation
-from armctl.config.arm import AngleUnit
+from armctl.config.arm import AngleUnit, above_zero, at_least_zero
 from armctl.config.orientations import read_orientation
 from armctl.config.yamltree import INVALID, Mapping, Node, Problems, checked, number, numbers, sequence, text
 
@@ -58,7 +58,7 @@ def read_obstacles(node: Node | None, unit: AngleUnit, problems: Problems) -> tu
 
 def read_clearance(node: Node | None, problems: Problems):
     """`clearance:` [m] (a number >= 0), None when absent, INVALID when wrong."""
-    return None if node is None else checked(number, _non_negative)(node, problems)
+    return None if node is None else checked(number, at_least_zero("a distance", " [m]"))(node, problems)
 
 
 def _obstacle(index: int, node: Node, unit: AngleUnit, problems: Problems):
@@ -78,10 +78,10 @@ def _obstacle(index: int, node: Node, unit: AngleUnit, problems: Problems):
     center = spec.required("center", numbers(3))
     orientation = rotation.IDENTITY
     if shape == "sphere":
-        size = (spec.required("radius", checked(number, _positive)),)
+        size = (spec.required("radius", checked(number, _LENGTH)),)
     elif shape == "cylinder":
-        size = (spec.required("radius", checked(number, _positive)),
-                spec.required("height", checked(number, _positive)))
+        size = (spec.required("radius", checked(number, _LENGTH)),
+                spec.required("height", checked(number, _LENGTH)))
     else:
         edges = spec.required("size", checked(numbers(3), _all_positive))
         size = INVALID if edges is INVALID else tuple(edges)
@@ -96,14 +96,7 @@ def _obstacle(index: int, node: Node, unit: AngleUnit, problems: Problems):
                     orientation=tuple(float(c) for c in np.asarray(orientation, dtype=float)), line=node.line)
 
 
-def _non_negative(value: float) -> None:
-    if value < 0:
-        raise ValueError(f"expected a distance ≥ 0 [m], got {value:g}")
-
-
-def _positive(value: float) -> None:
-    if not value > 0:
-        raise ValueError(f"expected a length > 0 [m], got {value:g}")
+_LENGTH = above_zero("a length", " [m]")
 
 
 def _all_positive(values) -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from armctl import rotation
-from armctl.config.arm import GROUPS, UNITS, AngleUnit
+from armctl.config.arm import GROUPS, UNITS, AngleUnit, above_zero, at_least_zero
 from armctl.config.obstacles import Obstacle, read_clearance, read_obstacles
 from armctl.config.orientations import describe_forms, forms_present, hint_units, read_form
 from armctl.config.yamltree import (
@@ -137,24 +137,14 @@ def _looks_like_path(arm: str) -> bool:
     return "/" in arm or arm.endswith((".yaml", ".yml"))
 
 
-def _non_negative(value: float) -> None:
-    if value < 0:
-        raise ValueError(f"expected a number ≥ 0, got {value:g}")
-
-
-def _positive(value: float) -> None:
-    if not value > 0:
-        raise ValueError(f"expected a number > 0, got {value:g}")
-
-
 def _waypoint(index: int, node: Node, unit: AngleUnit, problems: Problems) -> Waypoint:
     entry = Mapping.of(node, problems)
     if entry is None:
         return Waypoint(index=index, name=f"#{index}", line=node.line)
     name = entry.optional("name", text, default=f"#{index}")
-    time = entry.optional("time", checked(number, _non_negative), default=None)
-    duration = entry.optional("duration", checked(number, _positive), default=None)
-    hold = entry.optional("hold", checked(number, _non_negative), default=0.0)
+    time = entry.optional("time", checked(number, at_least_zero("a time", " [s]")), default=None)
+    duration = entry.optional("duration", checked(number, above_zero("a duration", " [s]")), default=None)
+    hold = entry.optional("hold", checked(number, at_least_zero("a hold", " [s]")), default=0.0)
     easing = entry.optional("easing", choice(*EASINGS), default=None)
     groups = {}
     for group in GROUPS:

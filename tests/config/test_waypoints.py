@@ -127,10 +127,10 @@ BAD = [
       "(extrinsic), or azimuth-elevation-roll; got 'ZZY'"]),
     (with_line(7, "    shoulder: {euler: [0, 0, 0]}"),
      ["w.yaml:7: waypoints[0].shoulder.seq: required key is missing"]),
-    (with_line(9, "  - duration: -1"), ["w.yaml:9: waypoints[1].duration: expected a number > 0, got -1"]),
+    (with_line(9, "  - duration: -1"), ["w.yaml:9: waypoints[1].duration: expected a duration > 0 [s], got -1"]),
     (with_line(9, "  - time: 3\n    duration: 2"),
      ["w.yaml:9: waypoints[1].duration: give either time or duration, not both"]),
-    (with_line(12, "  - time: -2"), ["w.yaml:12: waypoints[2].time: expected a number ≥ 0, got -2"]),
+    (with_line(12, "  - time: -2"), ["w.yaml:12: waypoints[2].time: expected a time ≥ 0 [s], got -2"]),
     (BASE.replace("  - duration: 2.0\n    shoulder: {azimuth", "  - time: 1.0\n    shoulder: {azimuth")
      .replace("  - duration: 2.0\n    shoulder: {quat", "  - time: 3.0\n    shoulder: {quat"),
      ["w.yaml:12: waypoints[2].time: time 1 s goes backwards (the previous waypoint is at 3 s or later)"]),
