@@ -123,16 +123,14 @@ class Plan:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         if t.ndim != 1 or np.any(np.diff(t) < 0):
             raise PlanningError("joint_angles: expected times sorted in increasing order, shape (m,)")
-        times = np.array([k.time for k in self.keyframes])
-        arriving = np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
         angles = np.empty((len(t), len(self.arm.joints)))
-        bounds = np.searchsorted(arriving, np.arange(1, len(times) + 1))  # t is sorted: one slice per segment
         targets = self._ik_targets(t)  # every segment's at once: the paths are evaluated in one call each
-        for k in range(1, len(times)):
-            rows = slice(bounds[k - 1], bounds[k])
-            if rows.start < rows.stop and k in self.joint_space:
+        for k, rows in _segment_rows(self._times, t):
+            if rows.start == rows.stop:
+                continue
+            if k in self.joint_space:
                 angles[rows] = self._joint_space_angles(t[rows])
-            elif rows.start < rows.stop:
+            else:
                 angles[rows] = self.arm.ik({name: target[rows] for name, target in targets.items()},
                                            previous=self.keyframes[k - 1].angles, check_limits=False).angles
         return angles
@@ -489,8 +487,7 @@ def _build(arm: Arm, keyframes: list[Keyframe], interpolation: str) -> Plan:
 def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> list[Keyframe] | None:
     """Solve the whole plan densely; record limit problems; stretched keyframes if any auto-timed
     segment is too fast, else None (the plan stands, with its check samples stored)."""
-    arm, frames = result.arm, result.keyframes
-    times = np.array([k.time for k in frames])
+    arm, frames, times = result.arm, result.keyframes, result._times
     t = np.unique(np.concatenate([np.linspace(a, b, _check_samples(a, b, k.timed_by, options))
                                   for a, b, k in zip(times[:-1], times[1:], frames[1:])]))
     angles = result.joint_angles(t)
@@ -588,6 +585,13 @@ def _arriving(times: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.clip(np.searchsorted(times, t, side="left"), 1, len(times) - 1)
 
 
+def _segment_rows(times: np.ndarray, t: np.ndarray) -> list[tuple[int, slice]]:
+    """For each segment (the keyframe k = 1 .. len(times) - 1 it arrives at), the rows of the
+    sorted times t (m,) [s] inside it; a slice may be empty."""
+    bounds = np.searchsorted(_arriving(times, t), np.arange(1, len(times) + 1))
+    return [(k, slice(bounds[k - 1], bounds[k])) for k in range(1, len(times))]
+
+
 def _segment_name(frames: list[Keyframe], k: int, located) -> str:
     """`file:line: segment a → b` for the segment arriving at keyframe k."""
     wp = frames[k].waypoint
@@ -599,10 +603,7 @@ def _check_collisions(result: Plan, checker: CollisionChecker, located, problems
     segments, holds: a hold where nothing moves costs one check); record the first collision of
     each segment that has one. A lead-in may leave contacts the start pose is in, never deepen them."""
     frames, t = result.keyframes, result.check_times
-    times = np.array([k.time for k in frames])
-    bounds = np.searchsorted(_arriving(times, t), np.arange(1, len(frames) + 1))
-    for k in range(1, len(frames)):
-        rows = slice(bounds[k - 1], bounds[k])
+    for k, rows in _segment_rows(result._times, t):
         # the move from where the arm is may begin in contact (resting on the table): out, not deeper
         tolerated = checker.contacts(frames[0].angles) if frames[k - 1].timed_by == "start" else ()
         found = checker.first_collision(result.check_angles[rows], tolerated)
