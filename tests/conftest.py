@@ -17,6 +17,7 @@ import io
 import logging
 import os
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -52,9 +53,9 @@ def random_unit_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def armctl_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
+def armctl_here(*args: str, cwd=None, stdin: str = "") -> subprocess.CompletedProcess:
     """`armctl ARGS` run in this process (`armctl.cli.main`): its exit code, stdout and stderr, as
-    a subprocess would give them.
+    a subprocess would give them; `stdin` is what the user types (none: the input has ended).
 
     For the many tests of messages and exit codes: a new interpreter costs 2-4 s of imports and
     numba start-up each, this ~0. The tests that need a process of its own (signals, the console
@@ -63,14 +64,14 @@ def armctl_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
     """
     from armctl.cli import main
 
-    out, err = io.StringIO(), io.StringIO()
+    out, err, typed = io.StringIO(), io.StringIO(), io.StringIO(stdin)
     logger = logging.getLogger("armctl")
     saved = logger.handlers[:], logger.level, logger.propagate
     folder = os.getcwd()
     try:
         if cwd is not None:
             os.chdir(cwd)
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), _stdin(typed):
             try:
                 code = main(list(args))
             except SystemExit as exit_:  # argparse's usage errors and --help
@@ -79,6 +80,15 @@ def armctl_here(*args: str, cwd=None) -> subprocess.CompletedProcess:
         os.chdir(folder)
         logger.handlers[:], logger.level, logger.propagate = saved
     return subprocess.CompletedProcess(["armctl", *args], code, out.getvalue(), err.getvalue())
+
+
+@contextlib.contextmanager
+def _stdin(stream):
+    saved, sys.stdin = sys.stdin, stream
+    try:
+        yield
+    finally:
+        sys.stdin = saved
 
 
 @pytest.fixture

@@ -4,8 +4,6 @@ virtual bus standing in for the port) and the Python example. The two set-up com
 
 from __future__ import annotations
 
-import contextlib
-import io
 import os
 import re
 import shlex
@@ -106,16 +104,6 @@ def resting_bus():
 OWN_PROCESS = ("--video", "--snapshot", "--viewer", "--rerun")
 
 
-@contextlib.contextmanager
-def typed(text: str):
-    """`text` as what the user types (sys.stdin) for the duration."""
-    saved, sys.stdin = sys.stdin, io.StringIO(text)
-    try:
-        yield
-    finally:
-        sys.stdin = saved
-
-
 BUSES = {"armctl setup": "lone_servo_bus", "armctl calibrate": "resting_bus"}  # else virtual_bus
 ANSWERS = {"armctl calibrate": "\n" * 16}  # Enter at every prompt: the pose held, no joint moved
 
@@ -150,8 +138,7 @@ def test_readme_command_runs(command, workdir, request):
         result = subprocess.run([sys.executable, "-m", *argv], capture_output=True, text=True, cwd=workdir,
                                 timeout=300, env=env, input=ANSWERS.get(prefix, ""))
     else:  # the same main() as `python -m armctl`, without a new interpreter's 2-4 s of start-up
-        with typed(ANSWERS.get(prefix, "")):
-            result = armctl_here(*argv[1:], cwd=workdir)
+        result = armctl_here(*argv[1:], cwd=workdir, stdin=ANSWERS.get(prefix, ""))
     assert result.returncode == 0, (command, result.stdout[-2000:], result.stderr[-2000:])
     assert "Traceback" not in result.stderr
     for flag in ("--plot", "--csv", "--log", "--snapshot", "--rerun-save", "--video", "--out"):

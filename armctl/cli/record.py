@@ -123,7 +123,7 @@ def run(args) -> int:
                 return {joint: reading.position for joint, reading in servos.read().items()}
 
             if every is None:
-                poses = capture_on_enter(read, _ask)
+                poses = capture_on_enter(read, input)
             else:
                 poses = capture_on_clock(read, every, args.total)
     except KeyboardInterrupt:
@@ -141,7 +141,3 @@ def run(args) -> int:
     print(f"wrote {args.out} ({len(poses)} poses); replay it with: armctl run {args.out} --port {args.port}")
     print(f"torque stays off on {limp}: the arm is limp there" + (" (the others hold)" if held else ""))
     return EXIT_OK
-
-
-def _ask(prompt: str) -> str:
-    return input(prompt)

@@ -127,11 +127,8 @@ def test_bad_options_exit_2_before_torque_changes(bus, tmp_path, options, messag
     assert not (tmp_path / "x.yaml").exists()
 
 
-def test_nothing_captured_writes_nothing(bus, tmp_path, monkeypatch):
-    import io
-
-    monkeypatch.setattr("sys.stdin", io.StringIO("q\n"))
-    result = armctl_here("record", str(tmp_path / "x.yaml"), "--arm", "armctl-4", "--port", bus.port)
+def test_nothing_captured_writes_nothing(bus, tmp_path):
+    result = armctl_here("record", str(tmp_path / "x.yaml"), "--arm", "armctl-4", "--port", bus.port, stdin="q\n")
     assert result.returncode == 2
     assert "no pose captured; nothing was written" in result.stderr
     assert not (tmp_path / "x.yaml").exists()

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import io
 import math
 import re
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -30,12 +28,7 @@ pytestmark = pytest.mark.usefixtures("patient_sdk")
 
 def armctl(*args: str, stdin: str = "") -> subprocess.CompletedProcess:
     """`armctl ARGS` in this process (`conftest.armctl_here`), with `stdin` what the user types."""
-    saved = sys.stdin
-    sys.stdin = io.StringIO(stdin)
-    try:
-        return armctl_here(*args, cwd=REPO)
-    finally:
-        sys.stdin = saved
+    return armctl_here(*args, cwd=REPO, stdin=stdin)
 
 
 def go_to(tmp_path: Path, device: str, **angles: float) -> None:
