@@ -59,20 +59,12 @@ def table(readings, unit) -> list[str]:
 def simulated(spec) -> dict:
     """Joint -> ServoReading of the simulation at the `home` pose (current or load from the motor torque)."""
     from armctl.cli.run import home_angles
-    from armctl.hardware.dynamixel.servos import ServoReading, model_of
+    from armctl.hardware.dynamixel.servos import readings_of
     from armctl.hardware.mujoco.backend import MujocoBackend
 
     with MujocoBackend(spec) as sim:
         sim.set_positions(home_angles(spec))
-        state = sim.read()
-    readings = {}
-    for i, joint in enumerate(spec.joints):
-        model, torque = model_of(joint), float(state.effort[i])
-        current = torque * model.stall_current / model.stall_torque if model.current_unit is not None else None
-        load = torque / model.stall_torque if model.load_unit is not None else None
-        readings[joint.name] = ServoReading(float(state.position[i]), float(state.velocity[i]), current, load,
-                                            None, None)
-    return readings
+        return readings_of(spec, sim.read())
 
 
 def run(args) -> int:

@@ -141,32 +141,45 @@ def _apply_faults(backend, faults) -> None:
 
 @says_when_compiling
 def run(args) -> int:
-    from armctl.kinematics.arm import Arm
-    from armctl.planning.planner import plan
-
     setup_logging(args.verbose)
     viewing.use_offscreen_gl(args)  # before MuJoCo is imported (planning imports it)
     try:  # the files and the plan are refused here, before a backend exists
         check_options(args)
         job, spec = load_job(args.waypoints, args.arm)
-        if args.end_pose:
-            job = dataclasses.replace(job, waypoints=(*job.waypoints, pose_waypoint(spec, args.end_pose,
-                                                                                    len(job.waypoints), "--end-pose")))
-        arm = Arm.from_config(spec)
-        planned = plan(job, arm)
+        job, arm, planned = planned_job(args, job, spec)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
+    return execute(args, spec, arm, lead_in(job, arm, planned, args.speed), job.path.name,
+                   torque_off=spec.torque_off_on_exit and not args.hold, job=job)
+
+
+def planned_job(args, job, spec):
+    """(WaypointFile with --end-pose's waypoint appended, Arm, Plan) of a loaded file for `spec`;
+    ArmctlError (or ValueError) for what the planner refuses, before anything moves."""
+    from armctl.kinematics.arm import Arm
+    from armctl.planning.planner import plan
+
+    if args.end_pose:
+        job = dataclasses.replace(job, waypoints=(*job.waypoints, pose_waypoint(spec, args.end_pose,
+                                                                                len(job.waypoints), "--end-pose")))
+    arm = Arm.from_config(spec)
+    return job, arm, plan(job, arm)
+
+
+def lead_in(job, arm, planned, speed: float):
+    """`plan_from` of `execute` for a planned file: the plan itself when the arm is at its first
+    waypoint, else the file planned again from the present angles (a lead-in move first, said)."""
+    from armctl.planning.planner import plan
 
     def from_present(present: np.ndarray):
         if np.max(np.abs(present - planned.keyframes[0].angles)) <= 1e-6:
             return planned
         lead = plan(job, arm, start=present)  # begin with a move from where the arm is
-        print(f"the arm is not at {job.waypoints[0].label}: a {lead.keyframes[1].time / args.speed:.2f} s move "
-              f"from where it is comes first ({lead.duration / args.speed:.2f} s in all)")
+        print(f"the arm is not at {job.waypoints[0].label}: a {lead.keyframes[1].time / speed:.2f} s move "
+              f"from where it is comes first ({lead.duration / speed:.2f} s in all)")
         return lead
 
-    return execute(args, spec, arm, from_present, job.path.name,
-                   torque_off=spec.torque_off_on_exit and not args.hold, job=job)
+    return from_present
 
 
 def pose_waypoint(spec, name: str, index: int, option: str):
@@ -181,12 +194,17 @@ def pose_waypoint(spec, name: str, index: int, option: str):
     return Waypoint(index, f"pose {name}", None, joints=JointPins(angles))
 
 
-def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=None) -> int:
+def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=None, backend=None, sinks=(),
+            progress=None) -> int:
     """Connect the backend `args` ask for, hold the arm where it is (a simulation: at the arm's `home`
     pose), plan with `plan_from(present angles (n,) [rad]) -> Plan` (slowed by --speed), run it through
     the control loop with the sinks the recording options ask for; print the summary. torque_off: the
     torque policy on every exit (False: the arm keeps holding); job: the WaypointFile (its obstacles
-    for the views), None for a move. The exit code (a refusal of the plan: 2, the arm not moved)."""
+    for the views), None for a move. The exit code (a refusal of the plan: 2, the arm not moved).
+
+    For `armctl serve`: backend, a connected backend its caller keeps (used where it is, the loop's
+    close of it the caller's to make harmless); sinks, more `RunSink`s; progress, a function of the
+    plan's duration [s] giving the progress display (default: `progress_for` on stdout)."""
     from armctl.control.loop import SafetyLimits
     from armctl.control.loop import run as loop_run
     from armctl.control.progress import progress_for
@@ -199,37 +217,25 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=Non
             _check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=torque_off)
-        sinks = viewing.run_sinks(args, spec, job)
+        sinks = [*viewing.run_sinks(args, spec, job), *sinks]
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
-    backend = make_backend(args, spec, torque_off)
+    kept = backend is not None
+    backend = backend if kept else make_backend(args, spec, torque_off)
     with stop_on_signals(escape=lambda: _best_effort_torque_off(backend)):
-        try:
-            backend.connect()
-        except SetupError as e:
-            return report(e)
-        except (Exception, KeyboardInterrupt) as e:  # nothing has moved yet: say so, claim nothing else
-            backend.close()
-            if isinstance(e, KeyboardInterrupt):
-                print(f"armctl: interrupted ({getattr(e, 'reason', 'Ctrl-C')}) while connecting; nothing was moved",
-                      file=sys.stderr)
-                return EXIT_FAULT
-            if not isinstance(e, ArmctlError):
-                raise
-            report(e)
-            print("armctl: the bus differs from the arm file or does not answer; nothing was moved",
-                  file=sys.stderr)
-            return EXIT_FAULT
+        if not kept and (code := _connect(backend)) is not None:
+            return code
         try:
             _apply_faults(backend, faults)
-            if not args.port:
+            if not args.port and not kept:
                 backend.set_positions(home_angles(spec))
             backend.enable()  # hold where the arm is while the plan is made from there: limp, it would sag
             planned = plan_from(np.asarray(backend.read().position, dtype=float))
             if args.speed != 1.0:
                 planned = planned.slowed(args.speed)
+            shown = (progress or (lambda duration: progress_for(sys.stdout, duration)))(planned.duration)
             summary = loop_run(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
-                               limits=limits, progress=progress_for(sys.stdout, planned.duration))
+                               limits=limits, progress=shown)
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
             code = _stopped(e, torque_off)
@@ -248,6 +254,27 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=Non
             return EXIT_FAULT
         print(f"wrote {args.snapshot}")
     return EXIT_OK
+
+
+def _connect(backend) -> int | None:
+    """Connect `backend`: None, or the exit code of a connection that failed (said; nothing moved)."""
+    try:
+        backend.connect()
+    except SetupError as e:
+        return report(e)
+    except (Exception, KeyboardInterrupt) as e:  # nothing has moved yet: say so, claim nothing else
+        backend.close()
+        if isinstance(e, KeyboardInterrupt):
+            print(f"armctl: interrupted ({getattr(e, 'reason', 'Ctrl-C')}) while connecting; nothing was moved",
+                  file=sys.stderr)
+            return EXIT_FAULT
+        if not isinstance(e, ArmctlError):
+            raise
+        report(e)
+        print("armctl: the bus differs from the arm file or does not answer; nothing was moved",
+              file=sys.stderr)
+        return EXIT_FAULT
+    return None
 
 
 def home_angles(spec) -> np.ndarray:

@@ -19,7 +19,7 @@ from armctl.config.arm import GROUPS, UNITS, AngleUnit, above_zero, at_least_zer
 from armctl.config.obstacles import Obstacle, read_clearance, read_obstacles
 from armctl.config.orientations import describe_forms, forms_present, hint_units, read_form
 from armctl.config.yamltree import (
-    INVALID, Mapping, Node, Problems, checked, choice, number, numbers, read_yaml, sequence, text,
+    INVALID, Mapping, Node, Problems, checked, choice, number, numbers, parse_yaml_data, read_yaml, sequence, text,
 )
 from armctl.errors import ConfigProblem
 from armctl.trajectory.paths import INTERPOLATIONS
@@ -99,10 +99,11 @@ class WaypointFile:
         return f"{self.path}:{waypoint.line}" if waypoint.line else str(self.path)
 
 
-def load_waypoints(path: str | Path) -> WaypointFile:
-    """Read and check a waypoint file; ConfigError listing every problem found."""
+def load_waypoints(path: str | Path, data: bytes | None = None) -> WaypointFile:
+    """Read and check a waypoint file; ConfigError listing every problem found. data: the file's
+    bytes when they come from elsewhere (`armctl serve`: a client's file), `path` only naming it."""
     path = Path(path)
-    root = read_yaml(path)
+    root = read_yaml(path) if data is None else parse_yaml_data(data, str(path))
     problems = Problems(str(path))
     top = Mapping.of(root, problems)
     if top is None:

@@ -3,7 +3,9 @@
 A ROS 2 MCAP schema is the message's definition followed by every type it uses, each after a
 line of 80 '=' and ``MSG: package/Type`` (what `ros2 bag` writes; `mcap-ros2-support` encodes
 and decodes CDR from it), so a reader needs no ROS installation. Definitions from the ROS 2
-interfaces (common_interfaces, rcl_interfaces), comments left out.
+interfaces (common_interfaces, rcl_interfaces), comments left out. `cdr_encoder` / `cdr_decoder`
+give that library's CDR codec of one type (standard CDR with its 4-byte encapsulation header, as
+ROS 2 puts it on the wire): `armctl serve` publishes its joint states with it.
 """
 
 from __future__ import annotations
@@ -55,6 +57,21 @@ def definition(message_type: str) -> str:
     for used in USES.get(message_type, ()):
         parts.append(f"{SEPARATOR}\nMSG: {used}\n{DEFINITIONS[used]}")
     return "\n".join(parts)
+
+
+def cdr_encoder(message_type: str):
+    """dict of `message_type` ("sensor_msgs/JointState") -> its CDR bytes, encapsulation header first
+    (mcap-ros2-support's encoder, the one the MCAP log writes with)."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    return serialize_dynamic(schema_name(message_type), definition(message_type))[schema_name(message_type)]
+
+
+def cdr_decoder(message_type: str):
+    """CDR bytes of `message_type` -> the message (attributes named as its fields)."""
+    from mcap_ros2._dynamic import generate_dynamic
+
+    return generate_dynamic(schema_name(message_type), definition(message_type))[schema_name(message_type)]
 
 
 def stamp(unix_time: float) -> dict:

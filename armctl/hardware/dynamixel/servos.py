@@ -56,6 +56,24 @@ def model_of(joint: JointSpec) -> ServoModel:
     return MODELS_BY_NAME[joint.servo.model]
 
 
+def readings_of(arm: ArmSpec, state, status=None) -> dict[str, ServoReading]:
+    """Joint -> ServoReading of a backend's `JointState` (position [rad], velocity [rad/s], effort
+    [N m]): the current [A] or load from the effort through each servo's model (stall torque and
+    current); temperature, voltage and hardware errors from `status` (joint -> the DynamixelBackend's
+    `ServoStatus`) where it has the joint, else None (a simulation)."""
+    readings = {}
+    for i, joint in enumerate(arm.joints):
+        model, torque = model_of(joint), float(state.effort[i])
+        current = torque * model.stall_current / model.stall_torque if model.current_unit is not None else None
+        load = torque / model.stall_torque if model.load_unit is not None else None
+        polled = (status or {}).get(joint.name)
+        readings[joint.name] = ServoReading(
+            float(state.position[i]), float(state.velocity[i]), current, load,
+            polled.temperature if polled else None, polled.voltage if polled else None,
+            tuple(polled.hardware_error) if polled else ())
+    return readings
+
+
 def identified(bus: DynamixelBus, joint: JointSpec, number: int) -> ServoInfo:
     """The servo of `joint` that answered a ping with Model Number `number`; HardwareError naming the
     fix if that is not the arm file's model."""

@@ -193,6 +193,11 @@ class MujocoBackend(BackendBase):
             raise HardwareError(f"simulation of {self.arm.name} became unstable near t = {data.time:.3f} s "
                                 "(bad accelerations); try a smaller timestep")
 
+    def resume_pacing(self) -> None:
+        """With realtime: pace from now on, after the caller left the physics still on purpose (a
+        served arm while it plans), instead of warning that the simulation fell behind."""
+        self._pace = None
+
     def _paced_steps(self, model, data, steps: int) -> None:
         if self._pace is None:
             self._pace = (float(data.time), time.monotonic())
