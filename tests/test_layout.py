@@ -29,6 +29,7 @@ MAY_IMPORT = {  # top-level part of armctl -> the parts it may import (itself al
     "hardware": {"errors", "config", "dynamixel", "scene"},
     "emulator": {"errors", "config", "dynamixel", "hardware"},
     "views": {"errors", "config", "scene", "control"},
+    "remote": {"errors", "config", "control", "views", "hardware"},
     "cli": ALL,
     "__init__": ALL,  # the public API, every name loaded on first use
     "__main__": {"cli"},

@@ -15,7 +15,7 @@ import traceback
 from armctl import __version__
 
 COMMANDS = ("run", "plan", "plot", "check", "scan", "read", "torque", "move", "reboot", "emulate", "compile",
-            "setup", "calibrate", "record")
+            "setup", "calibrate", "record", "serve")
 
 
 def _command_modules():

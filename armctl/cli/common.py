@@ -58,9 +58,9 @@ def load_arm_option(arm: str):
     return load_arm(find_arm(arm))
 
 
-def add_bus_arguments(parser, *, port_required: bool = True) -> None:
+def add_bus_arguments(parser, *, port_required: bool = True, arm_required: bool = True) -> None:
     """--arm, --port, --baud of the commands that talk to an arm's servos as they are."""
-    parser.add_argument("--arm", required=True, help="arm file or preset")
+    parser.add_argument("--arm", required=arm_required, help="arm file or preset")
     parser.add_argument("--port", required=port_required, metavar="DEV",
                         help="serial port of the Dynamixel bus, e.g. /dev/ttyUSB0"
                              + ("" if port_required else " (default: the simulation)"))

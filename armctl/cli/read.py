@@ -14,6 +14,7 @@ import sys
 import time
 
 from armctl.cli.common import EXIT_OK, add_bus_arguments, arm_servos, load_arm_option, report
+from armctl.cli.remote import add_endpoint_arguments, endpoints
 from armctl.config.arm import UNITS
 from armctl.errors import ArmctlError, InputError
 
@@ -23,11 +24,14 @@ WATCH_RATE = 5.0  # [Hz] of --watch without a rate
 
 
 def add_arguments(parser) -> None:
-    add_bus_arguments(parser, port_required=False)
+    add_bus_arguments(parser, port_required=False, arm_required=False)
     parser.add_argument("--units", choices=tuple(UNITS), help="angle unit of the table (default: the arm file's)")
     parser.add_argument("--watch", type=float, nargs="?", const=WATCH_RATE, metavar="HZ",
                         help=f"refresh in place until Ctrl-C, HZ times a second (default {WATCH_RATE:g})")
     parser.add_argument("--json", action="store_true", help="one JSON object per sample, one line each")
+    served = parser.add_argument_group("a served arm (`armctl serve`; docs/remote.md)")
+    served.add_argument("--remote", metavar="NAME", help="read the arm served as NAME (no --arm, --port)")
+    add_endpoint_arguments(served)
 
 
 def sample_json(t: float, readings) -> str:
@@ -68,7 +72,11 @@ def simulated(spec) -> dict:
 
 
 def run(args) -> int:
+    if args.remote is not None:
+        return read_remote(args)
     try:
+        if args.arm is None:
+            raise InputError("armctl read: --arm ARM is required (or --remote NAME)")
         spec = load_arm_option(args.arm)
         unit = UNITS[args.units] if args.units else spec.units
         if args.watch is not None and not (math.isfinite(args.watch) and args.watch > 0):
@@ -114,3 +122,33 @@ def show(args, unit, t: float, readings, lines: int) -> int:
         sys.stdout.write(f"\x1b[{lines}F")  # back to the first line of the previous table
     print("\n".join(line + "\x1b[K" for line in text), flush=True)  # each line cleared to its end
     return len(text)
+
+
+def read_remote(args) -> int:
+    """`armctl read --remote NAME [--json] [--watch [HZ]] [--units U]`."""
+    from armctl.config.arm import UNITS
+    from armctl.hardware.dynamixel.servos import ServoReading
+    from armctl.remote.client import RemoteArm
+
+    try:
+        if args.arm or args.port or args.baud:
+            raise InputError("--arm, --port and --baud with --remote: the served arm is the arm, on its own bus")
+        with RemoteArm(args.remote, endpoints(args)) as arm:
+            state = arm.state()
+            unit = UNITS[args.units or state["units"]]
+            print(f"{args.remote}: {state['arm']}, {state['backend']}, {state['state']}", file=sys.stderr)
+            start, next_sample, lines = state["t"], time.monotonic(), 0
+            while True:
+                readings = {joint: ServoReading(**{**r, "errors": tuple(r["errors"])})
+                            for joint, r in state["readings"].items()}
+                lines = show(args, unit, state["t"] - start, readings, lines)
+                if args.watch is None:
+                    return EXIT_OK
+                next_sample += 1.0 / args.watch
+                time.sleep(max(0.0, next_sample - time.monotonic()))
+                state = arm.state()
+    except ArmctlError as e:
+        return report(e)
+    except KeyboardInterrupt:  # how --watch ends
+        print()
+        return EXIT_OK

@@ -6,6 +6,7 @@ control loop with its safe stop and torque policy, the summary, the log), shared
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
 import sys
@@ -13,8 +14,9 @@ import sys
 import numpy as np
 
 from armctl.cli import viewing
-from armctl.cli.common import (EXIT_FAULT, EXIT_OK, check_output_path, load_job, report,
-                               says_when_compiling, setup_logging)
+from armctl.cli.remote import ShownProgress, add_endpoint_arguments, endpoints, print_line
+from armctl.cli.common import (EXIT_BAD_INPUT, EXIT_FAULT, EXIT_OK, check_output_path, find_waypoints, load_job,
+                               report, says_when_compiling, setup_logging)
 from armctl.dynamixel.baud import check_baud_rate
 from armctl.dynamixel.table import model_named
 from armctl.control.signals import stop_on_signals
@@ -33,6 +35,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--end-pose", metavar="NAME", help="after the last waypoint go to this pose of the arm file "
                                                            "(e.g. rest), then apply the torque policy")
     add_execution_arguments(parser)
+    served = parser.add_argument_group("a served arm (`armctl serve`; docs/remote.md)")
+    served.add_argument("--remote", metavar="NAME", help="run it on the arm served as NAME; progress and exit "
+                                                         "code as here")
+    served.add_argument("--detach", action="store_true", help="with --remote: the run goes on when this client "
+                                                              "leaves (by default the served arm stops then)")
+    add_endpoint_arguments(served)
 
 
 def add_execution_arguments(parser) -> None:
@@ -94,7 +102,7 @@ def check_options(args) -> None:
         check_offscreen_rendering()  # before the run, not after it
 
 
-def _check_bus_rate(args, spec) -> None:
+def check_bus_rate(args, spec) -> None:
     """InputError for a --baud the servos lack, or a --rate more than the bytes of a cycle allow at the baud."""
     from armctl.hardware.dynamixel.backend import cycle_bytes, max_cycle_rate
 
@@ -139,8 +147,57 @@ def _apply_faults(backend, faults) -> None:
             backend.block_joint(joint, math.radians(values[0]), math.radians(values[1]))
 
 
-@says_when_compiling
 def run(args) -> int:
+    if args.remote is None:
+        if args.detach:
+            print("armctl: --detach goes with --remote NAME", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        return run_here(args)
+    setup_logging(args.verbose)
+    return run_remote(args)
+
+
+# run's options that belong to the machine the arm is on: (attribute, option)
+LOCAL_ONLY = (("port", "--port"), ("baud", "--baud"), ("sim", "--sim"), ("realtime", "--realtime"),
+              ("viewer", "--viewer"), ("snapshot", "--snapshot"), ("sim_weak_joint", "--sim-weak-joint"),
+              ("sim_block_joint", "--sim-block-joint"), ("log", "--log"), ("rerun", "--rerun"),
+              ("rerun_save", "--rerun-save"), ("rerun_connect", "--rerun-connect"), ("video", "--video"),
+              ("arm", "--arm"))
+SENT = ("speed", "hold", "end_pose", "tracking_error", "tracking_time")  # the options a served run is told
+
+
+def run_remote(args) -> int:
+    """`armctl run FILE --remote NAME`: the served arm runs the file; what it prints is printed here
+    (its progress shown as a local run shows it), the exit code is the run's. Options left at their
+    defaults are not sent. Ctrl-C stops the served run safely (a second one leaves: the served arm
+    stops as its client went, unless --detach)."""
+    from armctl.remote.client import RemoteArm
+
+    parser = argparse.ArgumentParser(add_help=False)
+    add_arguments(parser)
+    try:
+        for attribute, option in LOCAL_ONLY:
+            if getattr(args, attribute):
+                raise InputError(f"{option} with --remote: the served arm is the arm, with its own bus; run "
+                                 "without it (the file's `arm:` is checked against the served arm)")
+        if args.rate != parser.get_default("rate"):
+            raise InputError(f"--rate with --remote: the served arm runs at the rate of its `armctl serve --rate` "
+                             f"(default {parser.get_default('rate'):g} Hz)")
+        check_options(args)
+        path = find_waypoints(args.waypoints)
+        options = {k: getattr(args, k) for k in SENT if getattr(args, k) != parser.get_default(k)}
+        with RemoteArm(args.remote, endpoints(args)) as arm:
+            result = arm.run(path, detach=args.detach, on_output=print_line, on_progress=ShownProgress(), **options)
+    except ArmctlError as e:
+        return report(e)
+    if result.end == "detached":
+        print(f"run {result.run} on {args.remote} accepted, detached: it goes on without this client "
+              f"(armctl/{args.remote}/events follows it; a put on armctl/{args.remote}/stop stops it)")
+    return result.exit_code
+
+
+@says_when_compiling
+def run_here(args) -> int:
     setup_logging(args.verbose)
     viewing.use_offscreen_gl(args)  # before MuJoCo is imported (planning imports it)
     try:  # the files and the plan are refused here, before a backend exists
@@ -214,16 +271,16 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=Non
         if faults and args.port:
             raise ArmctlError("--sim-weak-joint and --sim-block-joint rehearse faults in simulation only")
         if args.port:
-            _check_bus_rate(args, spec)
+            check_bus_rate(args, spec)
         limits = SafetyLimits(tracking_error=math.radians(args.tracking_error), tracking_time=args.tracking_time,
                               torque_off_on_exit=torque_off)
-        sinks = [*viewing.run_sinks(args, spec, job), *sinks]
+        views = viewing.run_sinks(args, spec, job)
     except (ArmctlError, ValueError) as e:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
     kept = backend is not None
     backend = backend if kept else make_backend(args, spec, torque_off)
-    with stop_on_signals(escape=lambda: _best_effort_torque_off(backend)):
-        if not kept and (code := _connect(backend)) is not None:
+    with stop_on_signals(escape=lambda: best_effort_torque_off(backend)):
+        if not kept and (code := connect(backend)) is not None:
             return code
         try:
             _apply_faults(backend, faults)
@@ -234,17 +291,17 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=Non
             if args.speed != 1.0:
                 planned = planned.slowed(args.speed)
             shown = (progress or (lambda duration: progress_for(sys.stdout, duration)))(planned.duration)
-            summary = loop_run(planned, arm, backend, rate=args.rate, sinks=sinks,  # the backend paces itself
+            summary = loop_run(planned, arm, backend, rate=args.rate, sinks=[*views, *sinks],  # the backend paces itself
                                limits=limits, progress=shown)
         except (Exception, KeyboardInterrupt) as e:  # a fault, an interruption, a refusal, a backend failure
             backend.close()  # already closed by the controller once it ran
             code = _stopped(e, torque_off)
             if getattr(e, "summary", None) is not None:
-                _after_run(args, sinks, spec, job)
+                _after_run(args, views, spec, job)
             return code
     print(f"{title} on {spec.name} ({'port ' + args.port if args.port else 'simulation'}):")
     print(summary.render())
-    if code := _after_run(args, sinks, spec, job):
+    if code := _after_run(args, views, spec, job):
         return code
     if args.snapshot:
         try:
@@ -256,7 +313,7 @@ def execute(args, spec, arm, plan_from, title: str, *, torque_off: bool, job=Non
     return EXIT_OK
 
 
-def _connect(backend) -> int | None:
+def connect(backend) -> int | None:
     """Connect `backend`: None, or the exit code of a connection that failed (said; nothing moved)."""
     try:
         backend.connect()
@@ -316,7 +373,7 @@ def _stopped(error: BaseException, torque_off: bool) -> int:
     return code
 
 
-def _best_effort_torque_off(backend) -> None:
+def best_effort_torque_off(backend) -> None:
     """The last resort of a third stop signal: try torque off once, whatever state the bus is in."""
     try:
         backend.disable()

@@ -15,6 +15,7 @@ import argparse
 import sys
 
 from armctl.cli.common import EXIT_FAULT, EXIT_OK, load_arm_option, report
+from armctl.cli.remote import add_endpoint_arguments, endpoints, endpoints_tried
 from armctl.errors import ArmctlError, HardwareError, InputError
 from armctl.hardware.dynamixel.bus import DynamixelBus
 from armctl.dynamixel.baud import baud_rates, check_baud_rate
@@ -25,13 +26,16 @@ HELP = "find servos on a bus: id, model, firmware (broadcast ping at each baud r
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--port", required=True, metavar="DEV", help="serial device, e.g. /dev/ttyUSB0")
+    parser.add_argument("--port", metavar="DEV", help="serial device, e.g. /dev/ttyUSB0")
     parser.add_argument("--baud", type=int, nargs="+", metavar="N",
                         help="baud rates to try [bit/s] (default: %s); with --arm one rate, by default the arm "
                              "file's"
                         % " ".join(map(str, baud_rates())))
     parser.add_argument("--arm", help="compare the bus with this arm file or preset: each joint found, missing, "
                                       "wrong model or wrong baud, with the fix; exit 1 when anything differs")
+    served = parser.add_argument_group("served arms (`armctl serve`; docs/remote.md)")
+    served.add_argument("--remote", action="store_true", help="list the served arms and their state instead")
+    add_endpoint_arguments(served)
 
 
 def ping_all(bus: DynamixelBus) -> list[tuple[int, int, str, int]]:
@@ -43,6 +47,11 @@ def ping_all(bus: DynamixelBus) -> list[tuple[int, int, str, int]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.remote:
+        return scan_remote(args)
+    if not args.port:
+        print("armctl scan: --port DEV is required (or --remote)", file=sys.stderr)
+        return 2
     if args.arm:
         try:
             return compare(args)
@@ -142,3 +151,27 @@ def compare(args: argparse.Namespace) -> int:
 def _model_name(number: int) -> str:
     model = MODELS_BY_NUMBER.get(number)
     return model.name if model else f"model {number}"
+
+
+def scan_remote(args) -> int:
+    """`armctl scan --remote`: one line per served arm: its name, arm, state, joints and backend."""
+    from armctl.remote.client import RemoteArm, served_arms
+
+    try:
+        found = served_arms(endpoints(args))
+        if not found:
+            print(f"armctl scan: no served arm answered through {endpoints_tried(args)}; start one with `armctl "
+                  "serve --arm ARM --sim --name NAME`", file=sys.stderr)
+            return EXIT_FAULT
+        states = []
+        for name in found:
+            with RemoteArm(name, endpoints(args)) as arm:
+                states.append(arm.state())
+    except ArmctlError as e:
+        return report(e)
+    width = max(len("name"), *(len(s["name"]) for s in states))
+    arm_width = max(len("arm"), *(len(s["arm"]) for s in states))
+    print(f"{'name':<{width}}  {'arm':<{arm_width}}  {'state':<7}  joints  backend")
+    for s in states:
+        print(f"{s['name']:<{width}}  {s['arm']:<{arm_width}}  {s['state']:<7}  {len(s['joints']):>6}  {s['backend']}")
+    return EXIT_OK
