@@ -37,7 +37,7 @@ _LAZY = {  # public name -> the module that defines it
     "VirtualBus": "armctl.emulator",
 }
 _SUBPACKAGES = ("rotation", "trajectory", "config", "kinematics", "scene", "planning", "control", "dynamixel",
-                "hardware", "emulator")
+                "hardware", "emulator", "remote")
 
 __all__ = ["__version__", "ArmctlError", "InputError", "QuaternionError", "ShapeError", "ConfigError", "PlanningError",
            "UnreachableError", "JointLimitError", "HardwareError", "ServoError", "GimbalLockWarning", *_LAZY,

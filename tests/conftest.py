@@ -16,8 +16,10 @@ import contextlib
 import io
 import logging
 import os
+import signal
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +157,24 @@ def short_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("views") / "short.yaml"
     path.write_text(VIEWS_MOTION)
     return path
+
+
+REPO = Path(__file__).resolve().parents[1]
+ZERO_CONFIG_LOCK = Path("/tmp/armctl-test-port-7447.lock")  # the tests of `serve` on port 7447 take it in turn
+
+
+class Served:
+    """`armctl serve OPTIONS` as a process (tests/remote), returned once it says it serves: its
+    NAME, its first line; `end(signal)` stops it, giving (exit code, stdout, stderr)."""
+
+    def __init__(self, *options: str, cwd=None):
+        self.name = options[options.index("--name") + 1]
+        self.process = subprocess.Popen([sys.executable, "-m", "armctl", "serve", *options], stdout=subprocess.PIPE,
+                                        stderr=subprocess.PIPE, text=True, cwd=cwd or REPO, stdin=subprocess.DEVNULL)
+        self.first = self.process.stdout.readline()
+        assert self.first.startswith("serving "), (self.first, self.process.stderr.read())
+
+    def end(self, sig=signal.SIGTERM) -> tuple[int, str, str]:
+        self.process.send_signal(sig)
+        out, err = self.process.communicate(timeout=60)
+        return self.process.returncode, self.first + out, err

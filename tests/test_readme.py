@@ -114,10 +114,18 @@ def test_the_readme_shows_the_documented_commands():
         assert sub in commands
 
 
+def served(command: str) -> bool:
+    """A command of a served arm: docs/remote.md shows it and tests/remote/test_remote_docs.py runs it."""
+    return command.startswith("armctl serve") or " --remote" in command
+
+
 @pytest.mark.parametrize("command", readme_commands())
 def test_readme_command_runs(command, workdir, request):
     if command.startswith("armctl emulate"):  # serves until stopped: the fixture runs it
         assert command == "armctl emulate --arm armctl-4"
+        return
+    if served(command):
+        assert command in (REPO / "docs" / "remote.md").read_text()
         return
     prefix = " ".join(command.split()[:2])
     bus = request.getfixturevalue(BUSES.get(prefix, "virtual_bus"))

@@ -71,10 +71,11 @@ def free_port(host: str = LOCALHOST) -> int:
 
 
 def serve_endpoints(given: Endpoints, *, default_port: int = DEFAULT_PORT) -> Endpoints:
-    """The endpoints of `armctl serve`: those given (--connect, --listen, or a configuration file
-    that sets its own); else listen on tcp/127.0.0.1:`default_port` if it is free, else connect to
+    """The endpoints of `armctl serve`: those given (--connect, --listen, else the configuration
+    file's own); with none, listen on tcp/127.0.0.1:`default_port` if it is free, else connect to
     it and listen on a free local port."""
-    if given.connect or given.listen or (given.config and _file_sets_endpoints(given.config)):
+    given = _with_file_endpoints(given, "router")
+    if given.connect or given.listen:
         return given
     default = f"tcp/{LOCALHOST}:{default_port}"
     if port_free(default_port):
@@ -83,8 +84,10 @@ def serve_endpoints(given: Endpoints, *, default_port: int = DEFAULT_PORT) -> En
 
 
 def client_endpoints(given: Endpoints) -> Endpoints:
-    """The endpoints of a client: those given; else it connects to tcp/127.0.0.1:7447."""
-    if given.connect or given.listen or (given.config and _file_sets_endpoints(given.config)):
+    """The endpoints of a client: those given (else the configuration file's); with none it
+    connects to tcp/127.0.0.1:7447."""
+    given = _with_file_endpoints(given, "peer" if given.listen else "client")
+    if given.connect or given.listen:
         return given
     return given._replace(connect=(DEFAULT_ENDPOINT,))
 
@@ -101,9 +104,19 @@ def _load(path: str | None):
         raise InputError(f"--zenoh-config {path}: {_first_line(e)}") from None
 
 
-def _file_sets_endpoints(path: str) -> bool:
-    config, defaults = _load(path), _load(None)
-    return any(config.get_json(field) != defaults.get_json(field) for field in (CONNECT, LISTEN))
+def _with_file_endpoints(given: Endpoints, mode: str) -> Endpoints:
+    """`given` with the configuration file's connect and listen endpoints where no option gives them
+    (a file's list for each mode: the one of `mode`)."""
+    if given.config is None:
+        return given
+    config, defaults = _load(given.config), _load(None)
+    found = {}
+    for field in (CONNECT, LISTEN):
+        value = json.loads(config.get_json(field))
+        if value == json.loads(defaults.get_json(field)):
+            value = []
+        found[field] = tuple(value.get(mode, []) if isinstance(value, dict) else value)
+    return given._replace(connect=given.connect or found[CONNECT], listen=given.listen or found[LISTEN])
 
 
 def zenoh_config(mode: str, endpoints: Endpoints, *, lease_ms: int | None = None):
@@ -114,7 +127,7 @@ def zenoh_config(mode: str, endpoints: Endpoints, *, lease_ms: int | None = None
     config, defaults = _load(endpoints.config), _load(None)
     config.insert_json5("mode", json.dumps(mode))
     for field, chosen in ((CONNECT, endpoints.connect), (LISTEN, endpoints.listen)):
-        if chosen or config.get_json(field) == defaults.get_json(field):
+        if chosen or config.get_json(field) == defaults.get_json(field):  # Zenoh's defaults: never kept
             config.insert_json5(field, json.dumps(list(chosen)))
     if endpoints.config is None or "multicast" not in Path(endpoints.config).read_text(errors="replace"):
         config.insert_json5("scouting/multicast/enabled", "false")

@@ -31,44 +31,25 @@ from armctl.remote import names
 from armctl.remote.client import RemoteArm, served_arms
 from armctl.remote.session import (DEFAULT_ENDPOINT, Endpoints, client_session, free_port, port_free,
                                    serve_endpoints, zenoh_config)
-from conftest import VIEWS_MOTION, armctl_here
+from conftest import VIEWS_MOTION, ZERO_CONFIG_LOCK, Served, armctl_here
 
 REPO = Path(__file__).resolve().parents[2]
 ARM4 = load_arm(find_arm("armctl-4"))
-START_TIMEOUT = 180.0  # [s] for a `serve` to say it serves (imports, MuJoCo, a loaded machine)
 END_TIMEOUT = 120.0  # [s] for a run's end
 LONG = "wave"  # the 11 s demo: a run that is surely still moving when it is stopped or its client killed
 WAVE = REPO / "configs" / "waypoints" / "wave.yaml"
-ZERO_CONFIG_LOCK = Path("/tmp/armctl-test-port-7447.lock")  # one zero-configuration test at a time per machine
 
 
 def endpoint(port: int) -> str:
     return f"tcp/127.0.0.1:{port}"
 
 
-class Served:
-    """An `armctl serve` process: its endpoints and its output so far."""
-
-    def __init__(self, name: str, *options: str):
-        self.name = name
-        self.process = subprocess.Popen([sys.executable, "-m", "armctl", "serve", "--name", name, *options],
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO,
-                                        stdin=subprocess.DEVNULL)
-        self.first = self.process.stdout.readline()
-        assert self.first.startswith("serving "), (self.first, self.process.stderr.read())
-
-    def end(self, sig=signal.SIGTERM) -> tuple[int, str, str]:
-        self.process.send_signal(sig)
-        out, err = self.process.communicate(timeout=60)
-        return self.process.returncode, self.first + out, err
-
-
 @pytest.fixture(scope="module")
 def hub():
     """The module's two served simulations: `left` listens on a free port, `right` connects to it."""
     first, second = free_port(), free_port()
-    left = Served("left", "--arm", "armctl-4", "--sim", "--listen", endpoint(first))
-    right = Served("right", "--arm", "armctl-4", "--sim", "--connect", endpoint(first), "--listen", endpoint(second))
+    left = Served("--name", "left", "--arm", "armctl-4", "--sim", "--listen", endpoint(first))
+    right = Served("--name", "right", "--arm", "armctl-4", "--sim", "--connect", endpoint(first), "--listen", endpoint(second))
     yield Endpoints((endpoint(first),))
     for served in (right, left):
         code, out, err = served.end()
@@ -293,17 +274,20 @@ def test_a_detached_run_goes_on_without_its_client(hub, short):
     assert (ended["run"], ended["end"], ended["exit_code"]) == (accepted["run"], "completed", 0)
 
 
-def test_the_arm_stops_when_the_client_that_started_the_run_is_killed(hub):
+@pytest.mark.parametrize("gone", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "frozen"])
+def test_the_arm_stops_when_the_client_that_started_the_run_is_killed_or_goes_silent(hub, gone):
+    """Killed, its connection closes; frozen (as a machine gone off the network), its 1 s lease runs out."""
     events = Events(hub, "right")
+    running = client("run", LONG, "--remote", "right", *connect(hub))
     try:
-        running = client("run", LONG, "--remote", "right", *connect(hub))
         accepted = events.next("accepted")
         events.next("progress")  # moving
-        running.kill()
-        running.wait(timeout=30)
+        running.send_signal(gone)
         ended = events.next("end")
     finally:
         events.close()
+        running.kill()
+        running.wait(timeout=30)
     assert ended["run"] == accepted["run"]
     assert (ended["end"], ended["exit_code"]) == ("stopped", 1)
     assert ended["summary"]["reason"] == f"the client of run {accepted['run']} disappeared"
@@ -351,7 +335,7 @@ def test_stop_mid_run_on_a_served_bus_applies_the_runs_torque_policy(patient_sdk
     port = free_port()
     try:
         for hold, expected in ((["--hold"], [1, 1, 1, 1]), ([], [0, 0, 0, 0])):
-            served = Served("bus", "--arm", "armctl-4", "--port", device, "--listen", endpoint(port))
+            served = Served("--name", "bus", "--arm", "armctl-4", "--port", device, "--listen", endpoint(port))
             hub = Endpoints((endpoint(port),))
             events = Events(hub, "bus")
             try:
@@ -385,8 +369,8 @@ def test_zero_configuration_two_serves_and_a_client_find_each_other_on_7447(shor
         fcntl.flock(lock, fcntl.LOCK_EX)  # other test runs on this machine wait here
         if not port_free(7447):
             pytest.skip("port 7447 is taken on this machine by something else")
-        first = Served("zero_a", "--arm", "armctl-4", "--sim")
-        second = Served("zero_b", "--arm", "armctl-4", "--sim")
+        first = Served("--name", "zero_a", "--arm", "armctl-4", "--sim")
+        second = Served("--name", "zero_b", "--arm", "armctl-4", "--sim")
         try:
             assert f"listening on {DEFAULT_ENDPOINT}" in first.first
             assert f"connected to {DEFAULT_ENDPOINT}" in second.first
