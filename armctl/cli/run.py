@@ -185,6 +185,7 @@ def run_remote(args) -> int:
                              f"(default {parser.get_default('rate'):g} Hz)")
         check_options(args)
         path = find_waypoints(args.waypoints)
+        _readable(path)
         options = {k: getattr(args, k) for k in SENT if getattr(args, k) != parser.get_default(k)}
         with RemoteArm(args.remote, endpoints(args)) as arm:
             result = arm.run(path, detach=args.detach, on_output=print_line, on_progress=ShownProgress(), **options)
@@ -208,6 +209,20 @@ def run_here(args) -> int:
         return report(e) if isinstance(e, ArmctlError) else report(ArmctlError(f"armctl: {e}"))
     return execute(args, spec, arm, lead_in(job, arm, planned, args.speed), job.path.name,
                    torque_off=spec.torque_off_on_exit and not args.hold, job=job)
+
+
+def _readable(path) -> None:
+    """UnreadableFile, as a local run says it, for a waypoint file that cannot be read here; one that
+    can but is not valid goes to the served arm, which refuses it as `armctl plan` would."""
+    from armctl.config.waypoints import load_waypoints
+    from armctl.config.yamltree import UnreadableFile
+
+    try:
+        load_waypoints(path)
+    except UnreadableFile:
+        raise
+    except ArmctlError:
+        pass
 
 
 def planned_job(args, job, spec):

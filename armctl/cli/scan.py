@@ -163,10 +163,13 @@ def scan_remote(args) -> int:
             print(f"armctl scan: no served arm answered through {endpoints_tried(args)}; start one with `armctl "
                   "serve --arm ARM --sim --name NAME`", file=sys.stderr)
             return EXIT_FAULT
-        states = []
-        for name in found:
-            with RemoteArm(name, endpoints(args)) as arm:
-                states.append(arm.state())
+        from armctl.remote.session import client_endpoints, client_session
+
+        session = client_session(client_endpoints(endpoints(args)))
+        try:
+            states = [RemoteArm(name, endpoints(args), session=session).state() for name in found]
+        finally:
+            session.close()
     except ArmctlError as e:
         return report(e)
     width = max(len("name"), *(len(s["name"]) for s in states))

@@ -28,17 +28,19 @@ from typing import NamedTuple
 
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import load_waypoints
-from armctl.errors import ConfigError, InputError, SetupError
+from armctl.errors import ConfigError, HardwareError, InputError, SetupError
 from armctl.remote import names
 from armctl.remote.joint_state import joint_state_decoder
-from armctl.remote.session import Endpoints, client_endpoints, client_session
+from armctl.remote.session import Endpoints, client_endpoints, client_session, zenoh_module
 
 RUN_TIMEOUT = 60.0  # [s] the `run` query waits for its reply (the served arm plans the file first)
 STATE_TIMEOUT = 10.0  # [s] for a `state` reply
+QUIET = 2.0  # [s] without an event of a run before the client looks whether the served arm is still there
 LOOKUP_TIMEOUT = 3.0  # [s] for the liveliness tokens of the served arms
 OPTIONS = ("speed", "hold", "end_pose", "tracking_error", "tracking_time", "verbose")  # what a run may be told
 JOINT_STATES_KEPT = 1000  # joint states kept for a `joint_states()` reader that falls behind
-TEXT_NAME = "<text>"  # the name of a waypoint file given as text, in the client's own errors
+TEXT_NAME = "<text>"
+GONE = object()  # put on a run's event queue when the served arm's liveliness token goes  # the name of a waypoint file given as text, in the client's own errors
 
 
 class RunResult(NamedTuple):
@@ -70,11 +72,12 @@ class RemoteArm:
     to tcp/127.0.0.1:7447). SetupError naming the endpoints when nothing answers there, or no
     arm is served as `name`; InputError for a `name` that is no ROS 2 name component."""
 
-    def __init__(self, name: str, endpoints: Endpoints = Endpoints()):
+    def __init__(self, name: str, endpoints: Endpoints = Endpoints(), *, session=None):
         self.name = names.check_name(name)
         self.endpoints = client_endpoints(endpoints)
+        self._own = session is None  # a session given (one for several arms) is its giver's to close
         try:
-            self.session = client_session(self.endpoints)
+            self.session = session or client_session(self.endpoints)
         except SetupError as e:
             raise SetupError(f"no served arm {name} reachable: {e}") from None
         try:
@@ -83,11 +86,12 @@ class RemoteArm:
                 listed = f" (served there: {', '.join(served)})" if served else " (no arm is served there)"
                 raise SetupError(f"no served arm {name} reachable through {self.endpoints.tried()}{listed}")
         except BaseException:
-            self.session.close()
+            self.close()
             raise
 
     def close(self) -> None:
-        self.session.close()
+        if self._own:
+            self.session.close()
 
     def __enter__(self) -> RemoteArm:
         return self
@@ -149,6 +153,9 @@ class RemoteArm:
         events: queue.Queue = queue.Queue()
         subscriber = self.session.declare_subscriber(names.key(self.name, names.EVENTS),
                                                      lambda sample: events.put(sample.payload.to_string()))
+        deleted = zenoh_module().SampleKind.DELETE
+        watch = self.session.liveliness().declare_subscriber(  # the served arm's token: gone, so is the run
+            names.arm_token(self.name), lambda sample: events.put(GONE) if sample.kind == deleted else None)
         try:
             parameters = ";".join(f"{k}={_parameter(v)}" for k, v in
                                   {**{k: v for k, v in options.items() if v is not None}, "client": client,
@@ -164,6 +171,7 @@ class RemoteArm:
                 return RunResult(number, "detached", 0, None)
             return self._follow(number, events, on_output, on_progress)
         finally:
+            watch.undeclare()
             subscriber.undeclare()
             if token is not None:
                 token.undeclare()
@@ -175,10 +183,14 @@ class RemoteArm:
         interrupted = False
         while True:
             try:
-                event = json.loads(events.get(timeout=STATE_TIMEOUT))
+                arrived = events.get(timeout=QUIET)
+                if arrived is GONE or (arrived is None and self.name not in served_arms(session=self.session)):
+                    raise HardwareError(f"the served arm {self.name} went away during run {number} (its `armctl "
+                                        "serve` ended, or its machine cannot be reached): how the run ended is "
+                                        "not known here")
+                event = json.loads(arrived)
             except queue.Empty:  # quiet for a while: is the arm still there?
-                if self.name not in served_arms(session=self.session):
-                    raise SetupError(f"the served arm {self.name} went away during run {number}") from None
+                events.put(None)
                 continue
             except KeyboardInterrupt:
                 if interrupted:

@@ -54,8 +54,10 @@ def zenoh_module():
 
 
 def port_free(port: int, host: str = LOCALHOST) -> bool:
-    """True if a TCP listener could be bound to `host`:`port` now."""
+    """True if a TCP listener could be bound to `host`:`port` now (as Zenoh binds one: a port whose
+    last listener is gone but whose connections linger in TIME_WAIT is free)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             probe.bind((host, port))
         except OSError:

@@ -176,10 +176,10 @@ def test_scan_sees_both_arms_through_one_endpoint(hub):
     assert served_arms(hub) == ["left", "right"]
 
 
-def test_run_on_one_arm_while_reading_the_other_and_two_runs_at_once_from_one_client(hub, short):
+def test_run_on_one_arm_while_reading_the_other(hub, short):
     local = armctl_here("run", str(short))
     running = client("run", LONG, "--remote", "left", *connect(hub))
-    with RemoteArm("left", hub) as left, RemoteArm("right", hub) as right:
+    with RemoteArm("left", hub) as left:
         wait_for(lambda: left.state()["state"] == "running", "saw left running")
         done = armctl_here("read", "--remote", "right", "--json", *connect(hub))
         assert done.returncode == 0, done.stderr
@@ -191,21 +191,73 @@ def test_run_on_one_arm_while_reading_the_other_and_two_runs_at_once_from_one_cl
             assert fields.keys() == here["joints"][joint].keys(), joint
         table = armctl_here("read", "--remote", "right", *connect(hub))
         assert table.returncode == 0 and table.stdout.splitlines()[0].split()[:3] == ["joint", "angle", "[deg]"]
-        lines: list[tuple[str, str]] = []
-        result = right.run(short, on_output=lambda stream, line: lines.append((stream, line)))  # while left moves
-        assert result.end == "completed" and result.exit_code == 0, lines
-        assert result.summary["stopped"] == "completed"
+        assert left.state()["state"] == "running"  # the wave takes 11 s: still moving
         left.stop("the test")
     out, err = running.communicate(timeout=END_TIMEOUT)
     assert running.returncode == 1, (out, err)
     assert err.strip().splitlines()[-1] == "armctl: interrupted (stop requested by the test): motion stopped; torque off"
     assert out.splitlines()[0].startswith("the arm is not at waypoints[0]")  # the served arm stood elsewhere
     assert "interrupted: " in out and "torque: off" in out
-    # the served run prints what a local one does: the summary's lines, in the same order
+    assert local.returncode == 0
+
+
+def test_two_arms_run_at_the_same_time_from_one_client(hub, short):
+    """One process, one arm each: `right` runs its file from start to end while `left` moves (it was
+    seen moving before, and is stopped only after): what it prints is what a local run prints."""
+    local = armctl_here("run", str(short))
+    with RemoteArm("left", hub) as left, RemoteArm("right", hub) as right:
+        waving = threading.Thread(target=left.run, args=(WAVE,))
+        waving.start()
+        try:
+            wait_for(lambda: left.state()["state"] == "running", "saw left running")
+            lines: list[tuple[str, str]] = []
+            result = right.run(short, on_output=lambda stream, line: lines.append((stream, line)))
+        finally:
+            left.stop("the test")
+            waving.join(timeout=END_TIMEOUT)
+    assert result.end == "completed" and result.exit_code == 0, lines
+    assert result.summary["stopped"] == "completed"
     shown = [line for stream, line in lines if stream == "stdout"]
     assert shown[shown.index("<remote> on armctl-4 (simulation):") + 1].startswith("completed: ")
     assert [re.sub(r"[\d.]+", "N", line) for line in shown[-8:]] == \
         [re.sub(r"[\d.]+", "N", line) for line in local.stdout.splitlines()[-8:]]
+
+
+@pytest.mark.parametrize("args, said", [
+    (["run", "short.yaml", "--remote", "left", "--port", "/dev/ttyUSB0"], "--port with --remote: "),
+    (["run", "short.yaml", "--remote", "left", "--log", "a.csv"], "--log with --remote: "),
+    (["run", "short.yaml", "--detach"], "armctl: --detach goes with --remote NAME"),
+    (["run", "missing.yaml", "--remote", "left"], "missing.yaml: cannot read the file: No such file or directory\n"),
+    (["read"], "armctl read: --arm ARM is required (or --remote NAME)"),
+    (["scan"], "armctl scan: --port DEV is required (or --remote)"),
+    (["serve", "--arm", "armctl-4", "--name", "x", "--zenoh-config", "missing.json5"],
+     "--zenoh-config missing.json5: no such file"),
+    (["serve", "--arm", "armctl-4", "--name", "x", "--zenoh-config", "short.yaml"], "--zenoh-config short.yaml: "),
+])
+def test_bad_input_is_one_clear_line_and_exit_2(short, args, said):
+    done = armctl_here(*args, cwd=short.parent)
+    assert done.returncode == 2, (done.stdout, done.stderr)
+    assert done.stderr.startswith(said) and done.stderr.count("\n") == 1, done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_a_server_gone_mid_run_is_a_fault_for_its_client():
+    port = free_port()
+    doomed = Served("--name", "doomed", "--arm", "armctl-4", "--sim", "--listen", endpoint(port))
+    hub = Endpoints((endpoint(port),))
+    events = Events(hub, "doomed")
+    running = client("run", LONG, "--remote", "doomed", "--connect", endpoint(port))
+    try:
+        events.next("progress")
+        doomed.end(signal.SIGKILL)
+        out, err = running.communicate(timeout=END_TIMEOUT)
+    finally:
+        events.close()
+        running.kill()
+    assert running.returncode == 1, (out, err)
+    assert err.strip().splitlines()[-1] == ("armctl: fault: the served arm doomed went away during run 1 (its `armctl "
+                                            "serve` ended, or its machine cannot be reached): how the run ended is not "
+                                            "known here")
 
 
 BAD = {
