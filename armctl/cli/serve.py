@@ -83,10 +83,11 @@ class ServeRunner:
                 return Prepared(True, EXIT_OK, lines, (args, job, arm, planned))
         return Prepared(False, code, lines)
 
-    def execute(self, prepared, backend, sinks, progress) -> int:
+    def execute(self, prepared, backend, sinks, progress, aside) -> int:
         args, job, arm, planned = prepared
-        return run_command.execute(args, self.spec, arm, run_command.lead_in(job, arm, planned, args.speed),
-                                   job.path.name, torque_off=self.spec.torque_off_on_exit and not args.hold, job=job,
+        from_present = run_command.lead_in(job, arm, planned, args.speed)
+        return run_command.execute(args, self.spec, arm, lambda present: aside(from_present, present), job.path.name,
+                                   torque_off=self.spec.torque_off_on_exit and not args.hold, job=job,
                                    backend=backend, sinks=sinks, progress=progress)
 
 

@@ -9,7 +9,7 @@ then owns the backend in the calling (main) thread until a stop signal or a run 
 A run: the `run` query's payload is a waypoint file's bytes, its parameters the options
 (`runner.prepare` reads them). One at a time: a query while another run is being planned or
 moves is refused at once. The file is planned in a thread of its own while the arm keeps
-publishing; the reply says accepted (with the run's number) or refused (the exit code and
+publishing (and so is the lead-in from where the arm is, `aside`); the reply says accepted (with the run's number) or refused (the exit code and
 the lines `armctl plan` would print); then the main thread executes it through
 `runner.execute` — the command line's `run.execute`, so limits, collisions, faults and the
 torque policy are those of a local run — with the backend kept connected (`KeptBackend`), a
@@ -70,9 +70,11 @@ class Runner(Protocol):
     def prepare(self, data: bytes, options: dict[str, str]) -> Prepared:
         """Plan the waypoint file `data` with `options` (any thread; prints nothing)."""
 
-    def execute(self, job, backend, sinks: list, progress: Callable[[float], object]) -> int:
+    def execute(self, job, backend, sinks: list, progress: Callable[[float], object],
+                aside: Callable[..., object]) -> int:
         """Execute a prepared job on the kept `backend` with `sinks` and the `progress` display
-        factory (the main thread; what it prints is relayed); its exit code."""
+        factory (the main thread; what it prints is relayed); its exit code. `aside(f, *args)` is
+        f(*args) computed in a thread while the arm keeps publishing (a plan made on the way)."""
 
 
 class KeptBackend:
@@ -132,6 +134,7 @@ class ArmServer:
         self._read_at = time.time()
         self._next_status = 0.0
         self.ended_by: str | None = None  # the stop signal that ended a run, and so the server
+        self._interrupted: str | None = None  # why a run was interrupted before its loop began
         self._joint_states = session.declare_publisher(
             names.key(name, names.JOINT_STATES), encoding=zenoh.Encoding.APPLICATION_CDR,
             congestion_control=zenoh.CongestionControl.DROP, express=True)
@@ -178,6 +181,36 @@ class ArmServer:
             self._set_status(FAULT, str(e), from_bus=True)
             time.sleep(IDLE_PERIOD)
 
+    def aside(self, work: Callable[..., object], *args):
+        """work(*args) in a thread while this (main) thread keeps the arm's joint states going, as
+        between runs; its result, or its exception. A stop asked for meanwhile is raised here
+        (Interrupted), as it would be at the run's first cycle."""
+        outcome: queue.Queue = queue.Queue()
+
+        def compute() -> None:
+            try:
+                outcome.put((True, work(*args)))
+            except BaseException as e:  # noqa: BLE001 — handed to the main thread
+                outcome.put((False, e))
+
+        threading.Thread(target=compute, daemon=True, name="armctl-serve-aside").start()
+        try:
+            while True:
+                try:
+                    done, value = outcome.get_nowait()
+                except queue.Empty:
+                    reason = self.stop_wanted()
+                    if reason is not None:
+                        raise Interrupted(reason) from None
+                    self._idle()
+                    continue
+                if done:
+                    return value
+                raise value
+        except KeyboardInterrupt as e:  # before the loop: the run ends with no summary to say why
+            self._interrupted = getattr(e, "reason", "Ctrl-C")
+            raise
+
     def _observed(self, state, status=None) -> None:
         """A reading of the arm (a backend JointState; `status`: the servos' last polled status): kept
         for `state`, published on `joint_states`. Cheap: every control cycle of a run comes here."""
@@ -192,19 +225,22 @@ class ArmServer:
         self._set_status(RUNNING, None)
         self.say(f"armctl serve {self.name}: run {info.number} started")
         sink = ServedRun(self)
+        self._interrupted = None
         try:
             with lines_to(lambda stream, line: self._event("output", info, stream=stream, line=line)):
                 code = self.runner.execute(job, KeptBackend(self.backend), [sink],
-                                           lambda duration: EventProgress(self, info))
+                                           lambda duration: EventProgress(self, info), self.aside)
         except Exception as e:  # noqa: BLE001 — a bug: said to the client and here, the server goes on
             logger.exception("run %d failed", info.number)
             self._event("output", info, stream="stderr", line=f"armctl: internal error: {type(e).__name__}: {e}")
             code = 70
         summary = sink.summary
-        end = ENDS[summary.stopped] if summary is not None else "refused" if code == 2 else "fault"
+        interrupted = (summary.reason if summary.stopped == "interrupted" else None) if summary else self._interrupted
+        end = ENDS[summary.stopped] if summary is not None else "refused" if code == 2 else \
+            "stopped" if interrupted else "fault"
         self._event("end", info, end=end, exit_code=code, summary=summary.as_dict() if summary else None)
-        if summary is not None and summary.stopped == "interrupted" and summary.reason in SIGNAL_NAMES.values():
-            self.ended_by = summary.reason  # Ctrl-C (or a kill) at the server: the run and the server end
+        if interrupted in SIGNAL_NAMES.values():
+            self.ended_by = interrupted  # Ctrl-C (or a kill) at the server: the run and the server end
         self._set_status(FAULT if end == "fault" else IDLE, summary.reason if end == "fault" and summary else None)
         self.say(f"armctl serve {self.name}: run {info.number} {end} (exit {code})")
         with self._lock:
@@ -246,6 +282,7 @@ class ArmServer:
                          name=f"armctl-serve-plan-{info.number}").start()
 
     def _prepare(self, query, info: RunInfo, data: bytes, options: dict[str, str]) -> None:
+        self._stop.clear()  # a stop from now on (a stop put, the client gone) stops this run
         try:
             prepared = self.runner.prepare(data, options)
             if prepared.accepted and not info.detach and not self._client_alive(info.client):
@@ -261,7 +298,6 @@ class ArmServer:
                                 "output": [list(pair) for pair in prepared.lines]})
             self._event("refused", info, exit_code=prepared.exit_code)
             return
-        self._stop.clear()  # a stop from now on stops this run
         self._reply(query, {"accepted": True, "run": info.number, "name": self.name, "arm": self.spec.name,
                             "output": [list(pair) for pair in prepared.lines]})
         self._event("accepted", info, client=info.client, detach=info.detach)
