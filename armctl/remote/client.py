@@ -37,7 +37,7 @@ RUN_TIMEOUT = 60.0  # [s] the `run` query waits for its reply (the served arm pl
 STATE_TIMEOUT = 10.0  # [s] for a `state` reply
 QUIET = 2.0  # [s] without an event of a run before the client looks whether the served arm is still there
 LOOKUP_TIMEOUT = 3.0  # [s] for the liveliness tokens of the served arms
-OPTIONS = ("speed", "hold", "end_pose", "tracking_error", "tracking_time", "verbose")  # what a run may be told
+OPTIONS = ("speed", "hold", "end_pose", "tracking_error", "tracking_time")  # what a run may be told
 JOINT_STATES_KEPT = 1000  # joint states kept for a `joint_states()` reader that falls behind
 TEXT_NAME = "<text>"
 GONE = object()  # put on a run's event queue when the served arm's liveliness token goes  # the name of a waypoint file given as text, in the client's own errors
@@ -141,8 +141,9 @@ class RemoteArm:
             on_output: Callable[[str, str], None] | None = None, on_progress: Callable[[dict], None] | None = None,
             **options) -> RunResult:
         """Run a waypoint file (a Path, a str naming an existing file, or the file's text) on the
-        served arm; `options`: speed, hold, end_pose, tracking_error, tracking_time, verbose (as
-        `armctl run` takes them). InputError (nothing sent) when the file's arm is another."""
+        served arm; `options`: speed, hold, end_pose, tracking_error, tracking_time (as `armctl run`
+        takes them). InputError (nothing sent) when the file's arm is another. A str that names no
+        file is taken as the file's text."""
         unknown = sorted(set(options) - set(OPTIONS))
         if unknown:
             raise InputError(f"RemoteArm.run: unknown option(s) {', '.join(unknown)}; expected {', '.join(OPTIONS)}")
@@ -183,30 +184,36 @@ class RemoteArm:
         interrupted = False
         while True:
             try:
-                arrived = events.get(timeout=QUIET)
-                if arrived is GONE or (arrived is None and self.name not in served_arms(session=self.session)):
-                    raise HardwareError(f"the served arm {self.name} went away during run {number} (its `armctl "
-                                        "serve` ended, or its machine cannot be reached): how the run ended is "
-                                        "not known here")
-                event = json.loads(arrived)
-            except queue.Empty:  # quiet for a while: is the arm still there?
-                events.put(None)
-                continue
+                ended = self._handle_next(number, events, on_output, on_progress)
             except KeyboardInterrupt:
                 if interrupted:
                     raise
                 interrupted = True
                 self.stop("Ctrl-C at the client")
                 continue
-            if event.get("run") != number:
-                continue
-            kind = event.get("event")
-            if kind == "output" and on_output is not None:
-                on_output(event["stream"], event["line"])
-            elif kind == "progress" and on_progress is not None:
-                on_progress(event)
-            elif kind == "end":
-                return RunResult(number, event["end"], int(event["exit_code"]), event.get("summary"))
+            if ended is not None:
+                return ended
+
+    def _handle_next(self, number: int, events: queue.Queue, on_output, on_progress) -> RunResult | None:
+        """Wait for the next event of run `number` and hand it on; the RunResult at its end, else None."""
+        try:
+            arrived = events.get(timeout=QUIET)
+        except queue.Empty:  # quiet for a while (a lead-in being planned): is the arm still there?
+            arrived = GONE if self.name not in served_arms(session=self.session) else None
+        if arrived is GONE:
+            raise HardwareError(f"the served arm {self.name} went away during run {number} (its `armctl serve` "
+                                "ended, or its machine cannot be reached): how the run ended is not known here")
+        event = json.loads(arrived) if arrived is not None else {}
+        if event.get("run") != number:
+            return None
+        kind = event.get("event")
+        if kind == "output" and on_output is not None:
+            on_output(event["stream"], event["line"])
+        elif kind == "progress" and on_progress is not None:
+            on_progress(event)
+        elif kind == "end":
+            return RunResult(number, event["end"], int(event["exit_code"]), event.get("summary"))
+        return None
 
     def check_arm(self, data: bytes, where: str) -> None:
         """InputError naming both arms unless the waypoint file `data` (from `where`) names no arm, or

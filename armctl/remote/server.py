@@ -106,6 +106,8 @@ class KeptBackend:
 
 
 class RunInfo(NamedTuple):
+    """A run of the served arm: its number (1, 2, ... since the server started), who sent it."""
+
     number: int
     client: str | None  # the id of the client's liveliness token; None: no client to watch
     detach: bool
@@ -129,7 +131,7 @@ class ArmServer:
         self._stop = threading.Event()
         self._stop_reason = STOP_REQUESTED
         self._clients: set[str] = set()  # the client tokens alive
-        self._status, self._fault = IDLE, None
+        self._status, self._fault, self._fault_from_bus = IDLE, None, False
         self._reading, self._status_polled = backend.read(), None  # the last reading, the last servo status
         self._read_at = time.time()
         self._next_status = 0.0
@@ -247,7 +249,7 @@ class ArmServer:
             self._busy = None
 
     def close(self) -> None:
-        """Undeclare everything (the liveliness token last goes first: clients see the arm gone)."""
+        """Undeclare everything, in reverse: the liveliness token first, so clients see the arm go."""
         for declared in reversed(self._declared):
             try:
                 declared.undeclare()
@@ -350,10 +352,10 @@ class ArmServer:
         return self._stop_reason if self._stop.is_set() else None
 
     def _set_status(self, status: str, fault: str | None, from_bus: bool = False) -> None:
+        """The arm's status and why it is a fault; `from_bus`: a fault of the bus between runs, which
+        clears itself once the arm reads again (a run's fault stays until the next run)."""
         with self._lock:
             self._status, self._fault, self._fault_from_bus = status, fault, from_bus
-
-    _fault_from_bus = False
 
     def state(self) -> dict:
         """The `state` reply: name, arm, joints, present readings (SI: rad, rad/s, A, °C, V), status."""

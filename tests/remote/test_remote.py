@@ -348,6 +348,38 @@ def test_the_arm_stops_when_the_client_that_started_the_run_is_killed_or_goes_si
         assert right.state()["state"] == "idle"
 
 
+def test_ctrl_c_at_the_client_stops_the_served_run_as_it_stops_a_local_one(hub):
+    events = Events(hub, "right")
+    running = client("run", LONG, "--remote", "right", *connect(hub))
+    try:
+        events.next("progress")
+        events.next("progress")  # moving, and its client following the events
+        running.send_signal(signal.SIGINT)
+        out, err = running.communicate(timeout=END_TIMEOUT)
+        ended = events.next("end")
+    finally:
+        events.close()
+        running.kill()
+    assert running.returncode == 1, (out, err)
+    assert err.strip().splitlines()[-1] == \
+        "armctl: interrupted (stop requested by Ctrl-C at the client): motion stopped; torque off", (out, err)
+    assert ended["end"] == "stopped" and "Traceback" not in err, ended
+
+
+def test_a_client_waits_through_a_quiet_run_while_its_arm_is_there(hub, monkeypatch):
+    """No event for a while (a long lead-in being planned): the client looks, finds the arm, waits on."""
+    from armctl.remote import client as remote_client
+
+    monkeypatch.setattr(remote_client, "QUIET", 0.05)
+    arrived: queue.Queue = queue.Queue()
+    end = {"event": "end", "run": 7, "end": "completed", "exit_code": 0, "summary": None}
+    later = threading.Timer(0.5, lambda: arrived.put(json.dumps(end)))
+    with RemoteArm("left", hub) as arm:
+        later.start()
+        result = arm._follow(7, arrived, None, None)
+    assert result == (7, "completed", 0, None)
+
+
 def test_no_served_arm_reachable_is_exit_2_naming_the_endpoints(hub, short):
     nowhere = endpoint(free_port())
     done = armctl_here("run", str(short), "--remote", "left", "--connect", nowhere)
