@@ -76,6 +76,7 @@ class RemoteArm:
         self.name = names.check_name(name)
         self.endpoints = client_endpoints(endpoints)
         self._own = session is None  # a session given (one for several arms) is its giver's to close
+        zenoh_module()  # installed, or say so
         try:
             self.session = session or client_session(self.endpoints)
         except SetupError as e:

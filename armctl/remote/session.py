@@ -44,10 +44,11 @@ class Endpoints(NamedTuple):
 
 
 def zenoh_module():
-    """The `zenoh` module; SetupError with the install line when eclipse-zenoh is missing."""
+    """The `zenoh` module; SetupError with the install line when eclipse-zenoh (or the CDR codec of
+    the joint states, mcap-ros2-support) is missing."""
     from armctl.views.extras import require
 
-    require("armctl serve and --remote", "zenoh", extra="remote")
+    require("armctl serve and --remote", "zenoh", "mcap_ros2", extra="remote")
     import zenoh
 
     return zenoh

@@ -241,6 +241,16 @@ def test_bad_input_is_one_clear_line_and_exit_2(short, args, said):
     assert "Traceback" not in done.stderr
 
 
+@pytest.mark.parametrize("command", [["serve", "--arm", "armctl-4", "--name", "x"], ["scan", "--remote"],
+                                     ["read", "--remote", "x"]])
+def test_without_the_remote_extra_serve_and_the_clients_say_how_to_install_it(monkeypatch, command):
+    monkeypatch.setitem(sys.modules, "zenoh", None)  # import zenoh fails, as where it is not installed
+    done = armctl_here(*command)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("armctl: armctl serve and --remote needs eclipse-zenoh, not installed: "
+                                   "pip install 'armctl[remote]'; nothing was moved")
+
+
 def test_a_server_gone_mid_run_is_a_fault_for_its_client():
     port = free_port()
     doomed = Served("--name", "doomed", "--arm", "armctl-4", "--sim", "--listen", endpoint(port))
