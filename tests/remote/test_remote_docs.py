@@ -113,9 +113,13 @@ def test_two_machines_with_tls_and_user_password_authentication(workdir, patient
             assert scan.stdout.splitlines()[1].split()[:3] == [name, "armctl-4", "idle"]
             run = run_command(laptop[1], workdir)
             assert "completed: " in run.stdout
-            (workdir / "intruder.json5").write_text(here(laptop_file).replace("change-this-password", "guess"))
-            refused = armctl_here("scan", "--remote", "--zenoh-config", "intruder.json5", cwd=workdir)
-            assert refused.returncode == 2 and "Unable to connect" in refused.stderr, refused.stderr
+            intruders = {"guess.json5": here(laptop_file).replace("change-this-password", "guess"),  # wrong password
+                         "trusting.json5": re.sub(r"\n *link: .*\n", "\n", here(laptop_file))}  # no authority
+            assert "root_ca_certificate" not in intruders["trusting.json5"]
+            for file, text in intruders.items():
+                (workdir / file).write_text(text)
+                refused = armctl_here("scan", "--remote", "--zenoh-config", file, cwd=workdir)
+                assert refused.returncode == 2 and "Unable to connect" in refused.stderr, (file, refused.stderr)
             plain = armctl_here("scan", "--remote", "--connect", f"tcp/127.0.0.1:{port}", cwd=workdir)
             assert plain.returncode == 2, plain.stdout  # TLS only: plain TCP finds nothing there
         finally:
