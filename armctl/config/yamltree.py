@@ -63,6 +63,9 @@ MAX_NODES = 100_000  # nodes that aliases and merges may add when expanded
 MAX_MAGNITUDE = 1e9  # a number (in its field's unit) is at most this large
 _LONGEST_SHOWN = 40  # characters of a value quoted in a message
 _CONSTRUCTOR = yaml.constructor.SafeConstructor()  # turns scalar nodes into values (one is enough)
+# the tags of plain scalars (text, numbers, true/false, null), whose constructors return their value
+_PLAIN_SCALARS = {f"tag:yaml.org,2002:{kind}": _CONSTRUCTOR.yaml_constructors[f"tag:yaml.org,2002:{kind}"]
+                  for kind in ("str", "int", "float", "bool", "null")}
 
 
 class _Tagged:
@@ -119,7 +122,10 @@ class Node:
         """The Python value of a scalar (str, int, float, bool, None, date); None otherwise."""
         if not isinstance(self.yaml, yaml.ScalarNode):
             return None
+        plain = _PLAIN_SCALARS.get(self.yaml.tag)
         try:
+            if plain is not None:  # the constructor itself: construct_object's bookkeeping costs 3x as much
+                return plain(_CONSTRUCTOR, self.yaml)
             return _CONSTRUCTOR.construct_object(self.yaml, deep=True)
         except yaml.constructor.ConstructorError:
             return _Tagged(self.yaml.tag)
@@ -216,6 +222,17 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
     return []
 
 
+def _check_depth(root: yaml.Node) -> None:
+    """_Refused where nesting passes MAX_DEPTH, in a tree (a document without aliases)."""
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _Refused(node.start_mark, f"nested deeper than {MAX_DEPTH} levels")
+        if not isinstance(node, yaml.ScalarNode):
+            stack.extend((child, depth + 1) for child in _children(node))
+
+
 def _check_bounds(root: yaml.Node) -> None:
     """_Refused where nesting passes MAX_DEPTH or aliases add more than MAX_NODES nodes, both
     counted with aliases expanded, or an alias is inside the node it names (a cycle). An
@@ -251,8 +268,8 @@ def parse_yaml(text: str, file: str) -> Node:
     bound exceeded (see the module's docstring)."""
     try:
         root = yaml.compose(text, Loader=_LOADER)
-        if root is not None:
-            _check_bounds(root)
+        if root is not None:  # without an alias (`*name`) the graph is a tree: only its depth can be too much
+            (_check_bounds if "*" in text else _check_depth)(root)
     except RecursionError:  # PyYAML's pure-Python composer, without libyaml, on very deep nesting
         raise ConfigError(ConfigProblem(file, None, "", f"nested deeper than {MAX_DEPTH} levels (far deeper)")) \
             from None

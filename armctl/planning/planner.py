@@ -125,14 +125,19 @@ class Plan:
             raise PlanningError("joint_angles: expected times sorted in increasing order, shape (m,)")
         angles = np.empty((len(t), len(self.arm.joints)))
         targets = self._ik_targets(t)  # every segment's at once: the paths are evaluated in one call each
+        by_length: dict[int, list[tuple[int, slice]]] = {}  # segments of as many rows: one batch of paths
         for k, rows in _segment_rows(self._times, t):
             if rows.start == rows.stop:
                 continue
             if k in self.joint_space:
                 angles[rows] = self._joint_space_angles(t[rows])
             else:
-                angles[rows] = self.arm.ik({name: target[rows] for name, target in targets.items()},
-                                           previous=self.keyframes[k - 1].angles, check_limits=False).angles
+                by_length.setdefault(rows.stop - rows.start, []).append((k, rows))
+        for segments in by_length.values():
+            index = np.stack([np.arange(rows.start, rows.stop) for _, rows in segments])  # (segments, rows)
+            start = np.stack([self.keyframes[k - 1].angles for k, _ in segments])
+            angles[index] = self.arm.ik({name: target[index] for name, target in targets.items()},
+                                        previous=start, check_limits=False).angles
         return angles
 
     @property

@@ -16,7 +16,7 @@ Angles [rad], in the arm's chain order.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import NamedTuple
 
 import mujoco
@@ -131,10 +131,23 @@ class CollisionChecker:
     def _detect(self, q: np.ndarray) -> bool:
         """Kinematics and collision detection at q (n,); whether any pair is within the clearance
         (MuJoCo may also return points of a pair beyond its margin, such as a capsule's far end)."""
-        self.data.qpos[self._qpos] = q
-        mujoco.mj_kinematics(self.model, self.data)
-        mujoco.mj_collision(self.model, self.data)
-        return self.data.ncon > 0 and bool(np.any(self.data.contact.dist < self.clearance))
+        return next(self._within(q[None], (0,)), None) is not None
+
+    def _within(self, q: np.ndarray, indices: Iterable[int]) -> Iterator[int]:
+        """Of `indices` into the configurations q (m, n), in order, those at which some pair is
+        within the clearance; each detection's contacts are in `data` when its index is yielded.
+        The loop every check runs (~3 µs a detection, two thirds of it MuJoCo's): locals only, and
+        the contact array read only when MuJoCo found a contact."""
+        model, data, clearance = self.model, self.data, self.clearance
+        qpos, kinematics, collision = data.qpos, mujoco.mj_kinematics, mujoco.mj_collision
+        rows = np.zeros((len(q), model.nq))
+        rows[:, self._qpos] = q
+        for index in indices:
+            qpos[:] = rows[index]
+            kinematics(model, data)
+            collision(model, data)
+            if data.ncon and np.any(data.contact.dist < clearance):
+                yield index
 
     def _contacts(self) -> list[Contact]:
         """The pairs of the last detection within the clearance, one entry per pair, closest first."""
@@ -169,16 +182,26 @@ class CollisionChecker:
             raise ShapeError(f"angles: expected a sequence of configurations (m, {len(self.arm.joints)}), "
                              f"got {q.shape}")
         allowed = {(c.first, c.second): c.distance - TOLERATED_SLACK for c in tolerated}
-        for index in self._due(q):
-            if not self._detect(q[index]) and not allowed:
-                continue
-            contacts = self._contacts()
-            pairs = {(c.first, c.second) for c in contacts}
-            allowed = {pair: d for pair, d in allowed.items() if pair in pairs}  # cleared once: checked
-            bad = [c for c in contacts if c.distance < allowed.get((c.first, c.second), np.inf)]
-            if bad:
-                return Collision(int(index), bad[0])
+        due = self._due(q).tolist()
+        looked = 0
+        while allowed and looked < len(due):  # a tolerated pair: every checked sample looked at until it clears
+            index, looked = due[looked], looked + 1
+            self._detect(q[index])
+            if (bad := self._untolerated(allowed)) is not None:
+                return Collision(index, bad)
+        for index in self._within(q, due[looked:]):
+            if (bad := self._untolerated(allowed)) is not None:
+                return Collision(index, bad)
         return None
+
+    def _untolerated(self, allowed: dict[tuple[str, str], float]) -> Contact | None:
+        """The closest pair of the last detection that `allowed` (pair -> the closest it may come
+        [m]) does not tolerate; a pair no longer within the clearance leaves `allowed` for good."""
+        contacts = self._contacts()
+        pairs = {(c.first, c.second) for c in contacts}
+        for cleared in [pair for pair in allowed if pair not in pairs]:
+            del allowed[cleared]
+        return next((c for c in contacts if c.distance < allowed.get((c.first, c.second), np.inf)), None)
 
     def _due(self, q: np.ndarray) -> np.ndarray:
         """Indices of the samples (m, n) to check: the first, the last, and each where the bound
