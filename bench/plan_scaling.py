@@ -3,7 +3,9 @@
 armctl-4, random reachable shoulder/elbow targets, each segment timed from the limits (so a
 longer file is a longer motion, collision checks included). Reports CPU seconds of loading
 and of `plan()` for N = 1000 and 10 000 (30 and 300 with --quick) and the growth ratio
-(10 for linear growth). Target: 10 000 waypoints planned in at most 10 s, loading included.
+(10 for linear growth), and the wall time of the command a user runs, `armctl plan FILE`
+(start-up, loading, planning, printing), in a subprocess. Target: `armctl plan` of 10 000
+waypoints in at most 10 s.
 
     python -m bench.plan_scaling [--quick]
 """
@@ -11,6 +13,8 @@ and of `plan()` for N = 1000 and 10 000 (30 and 300 with --quick) and the growth
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,7 +27,7 @@ from armctl.kinematics.arm import Arm
 from armctl.planning.planner import plan
 from bench import Row, format_table, write_results
 
-TARGET = 10.0  # [s] for 10 000 waypoints, load and plan
+TARGET = 10.0  # [s] wall, `armctl plan` of 10 000 waypoints
 
 
 def waypoint_file(count: int, folder: Path) -> Path:
@@ -49,6 +53,13 @@ def measure(count: int, folder: Path, arm: Arm) -> tuple[float, float, int]:
     return loaded - began, time.process_time() - loaded, len(planned.check_times)
 
 
+def command_seconds(path: Path) -> float:
+    """Wall time [s] of `armctl plan path`, in a new process (its output discarded)."""
+    began = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "armctl", "plan", str(path)], check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - began
+
+
 def main(argv: list[str] | None = None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="30 and 300 waypoints")
@@ -56,18 +67,20 @@ def main(argv: list[str] | None = None):
     small = 30 if args.quick else 1000
     arm = Arm.from_config(load_arm("armctl-4"))
     plan(load_waypoints(waypoint_file(3, Path(tempfile.mkdtemp()))), arm)  # warm: kernels, the checker
-    rows, totals = [], {}
+    rows, totals, command = [], {}, {}
     with tempfile.TemporaryDirectory() as folder:
         for count in (small, 10 * small):
             load, planned, samples = measure(count, Path(folder), arm)
             totals[count] = load + planned
+            command[count] = command_seconds(Path(folder) / f"waypoints-{count}.yaml")
             rows += [Row(f"{count} waypoints", "load", load, "s CPU"),
                      Row(f"{count} waypoints", "plan", planned, "s CPU", note=f"{samples} check samples"),
-                     Row(f"{count} waypoints", "total", load + planned, "s CPU")]
+                     Row(f"{count} waypoints", "total", load + planned, "s CPU"),
+                     Row(f"{count} waypoints", "armctl plan", command[count], "s wall", note="the command")]
     growth = totals[10 * small] / totals[small]
     rows.append(Row(f"{small} -> {10 * small}", "growth", growth, "x", note="10 = linear"))
     print(format_table("planning time against the number of waypoints (armctl-4)", rows))
-    met = args.quick or totals[10 * small] <= TARGET
+    met = args.quick or command[10 * small] <= TARGET
     print(f"target 10 000 waypoints in <= {TARGET:g} s: {'met' if met else 'MISSED'}"
           + (" (not measured with --quick)" if args.quick else ""))
     write_results("plan_scaling", rows, quick=args.quick, target_seconds_for_10000=TARGET)

@@ -28,10 +28,12 @@ converter accepts.
 from __future__ import annotations
 
 import difflib
+import gc
 import math
 import os
 import stat
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -310,6 +312,21 @@ def _syntax_error(error: yaml.MarkedYAMLError) -> tuple[int | None, str, str]:
         since = f" started at line {error.context_mark.line + 1}" if error.context_mark else ""
         detail += f" ({error.context}{since})"
     return (mark.line + 1 if mark is not None else None), "", f"YAML syntax error: {detail}"
+
+
+@contextmanager
+def collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused while a file is read: reading builds objects by
+    the hundred thousand that form no cycles, and each collection of them rescanned the ones
+    before (a third of the reading time of a 10 000-waypoint file). What was garbage is
+    collected once it runs again."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
 
 
 def read_yaml(path: str | Path) -> Node:
