@@ -7,7 +7,7 @@ from pathlib import Path
 
 from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, find_waypoints, load_job, setup_logging
 from armctl.config.arm_file import load_arm
-from armctl.config.yamltree import read_yaml
+from armctl.config.yamltree import Node, read_yaml
 from armctl.errors import ArmctlError, ConfigError
 
 NAME = "check"
@@ -22,7 +22,7 @@ def add_arguments(parser) -> None:
 def _kind(path: Path) -> str:
     """'waypoints' or 'arm', from the file's top-level keys (arm files have `joints`)."""
     root = read_yaml(path)
-    keys = {k.value for k, _ in root.yaml.value} if root.is_mapping else set()
+    keys = {Node(k).value for k, _ in root.yaml.value} if root.is_mapping else set()  # None: not a scalar
     return "waypoints" if "waypoints" in keys or "joints" not in keys else "arm"
 
 

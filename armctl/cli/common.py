@@ -41,7 +41,7 @@ def load_job(waypoints: str, arm_override: str | None):
     job: WaypointFile = load_waypoints(find_waypoints(waypoints))
     arm_name = arm_override or job.arm
     if arm_name is None:
-        raise ConfigError(ConfigProblem(str(job.path), None, "arm",
+        raise ConfigError(ConfigProblem(str(job.path), job.arm_line, "arm",
                                         "the file names no arm; add `arm: <file or preset>` or pass --arm"))
     try:
         return job, load_arm(find_arm(arm_name))

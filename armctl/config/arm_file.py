@@ -18,8 +18,9 @@ from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GR
                                check_travel, check_within)
 from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
-                                    choice, integer, number, numbers, read_yaml, sequence, text)
-from armctl.errors import ConfigError, ConfigProblem
+                                    choice, integer, number, numbers, read_yaml, sequence, text,
+                                    UnreadableFile)
+from armctl.errors import ConfigProblem
 from armctl.resources import data_dir
 from armctl.dynamixel.baud import baud_rates
 from armctl.dynamixel.table import MODELS_BY_NAME
@@ -70,8 +71,8 @@ def find_arm(name_or_path: str | Path) -> Path:
         return preset
     if given.is_file():
         return given
-    raise ConfigError(ConfigProblem(text_form, None, "", "no such arm file or preset; presets: "
-                                    + ", ".join(preset_names())))
+    raise UnreadableFile(ConfigProblem(text_form, None, "", "no such arm file or preset; presets: "
+                                       + ", ".join(preset_names())))
 
 
 # -- the reader ----------------------------------------------------------------------

@@ -90,7 +90,7 @@ class WaypointFile:
     waypoints: tuple[Waypoint, ...]
     interpolation: str = "slerp"
     easing: str = "minimum-jerk"
-    arm_line: int | None = None
+    arm_line: int | None = None  # of `arm:`; without one, the file's first key (where a missing key is said)
     clearance: float | None = None  # [m] overrides the arm file's; None: the arm file's or the default
     obstacles: tuple[Obstacle, ...] = ()  # declared here, added to the arm file's
 
@@ -133,7 +133,7 @@ def _load(path: Path) -> WaypointFile:
     if arm is not None and _looks_like_path(arm):
         arm = str((path.parent / arm).resolve())
     return WaypointFile(path=path, arm=arm, waypoints=tuple(waypoints), interpolation=interpolation,
-                        easing=easing, arm_line=arm_node.line if arm_node is not None else None,
+                        easing=easing, arm_line=(arm_node or top.node).line,
                         clearance=clearance, obstacles=obstacles)
 
 

@@ -95,6 +95,20 @@ def test_check_of_an_arm_file_builds_what_a_run_builds(tmp_path):
     assert (result.returncode, result.stdout) == (0, f"{ARM}: ok\n"), result.stderr
 
 
+@pytest.mark.parametrize("command, text, said", [
+    ("check", "? {joints: 1}\n: 1\njoints: []\n", "file.yaml:1: expected text keys, got a mapping"),
+    ("plan", HEAD.replace(f"arm: {ARM}", "arm: 1e308"),
+     "file.yaml:1: arm: 1e308: no such arm file or preset; presets: armctl-4"),
+    ("plan", "# no arm\n" + HEAD.split("\n", 1)[1], "file.yaml:2: arm: the file names no arm; add `arm: "),
+])
+def test_the_commands_say_the_line_of_a_file_found_by_fuzzing(tmp_path, command, text, said):
+    from conftest import armctl_here
+
+    (tmp_path / "file.yaml").write_text(text)
+    result = armctl_here(command, str(tmp_path / "file.yaml"))
+    assert result.returncode == 2 and f"{tmp_path}/{said}" in result.stderr, result.stderr
+
+
 @pytest.mark.parametrize("target, reason", [
     ("/dev/zero", "not a regular file"),
     ("{tmp}", "not a regular file"),
@@ -127,6 +141,10 @@ SHIPPED = sorted((ROOT / "configs").rglob("*.yaml"))
 NASTY = ["", "~", "[", "]", "{", "}", ":", "- ", "&x ", "*x", "<<: ", "!!float ", "!!int x", "1e999", "-.inf",
          ".nan", "1.0e+400", "9" * 30, "5e-324", "2001-02-30", "\t", "\x00", "é", "'", '"', "#", "? ", "|", ">",
          "null", "true", "[[[[[[[[[[[[[[[[[[[[", "0x1F", "0o17", "1_000"]
+# values put in place of a key's value: numbers at and past every bound, wrong shapes and types
+VALUES = ["0", "-0.0", "1e-310", "1e308", "-1e308", "1e9", "1.1e9", ".inf", ".nan", "[]", "{}", "[0, 0, 0]",
+          "[0, 0, 0, 0]", "[1e308, 1e308, 1e308]", "[1e160, 0, 0, 1e160]", "[.nan, 0, 0, 1]", "x" * 300, "-1", "1",
+          "0.0001", "100000", "'1'", "yes", "[1, 2]", "{angle: 0}", "*x", "ZYX", "é"]
 
 
 @st.composite
@@ -135,9 +153,11 @@ def mutated(draw) -> tuple[Path, str]:
     lines = source.read_text().splitlines(keepends=True)
     for _ in range(draw(st.integers(1, 4))):
         i = draw(st.integers(0, len(lines) - 1))
-        action = draw(st.sampled_from(["delete", "duplicate", "insert", "truncate"]))
+        action = draw(st.sampled_from(["delete", "duplicate", "insert", "truncate", "replace"]))
         if action == "delete":
             del lines[i]
+        elif action == "replace" and ": " in lines[i]:  # `key: value  # note` -> `key: <another value>`
+            lines[i] = lines[i][:lines[i].index(": ") + 2] + draw(st.sampled_from(VALUES)) + "\n"
         elif action == "duplicate":
             lines.insert(i, lines[i])
         elif action == "truncate":
@@ -164,3 +184,29 @@ def test_fuzzed_shipped_files_load_or_say_where(tmp_path, case):
             assert problem.file == str(path) or problem.file.endswith(".yaml"), problem
             assert problem.message, problem
             assert problem.line is not None or problem.message in ("the file is empty",) or problem.field, problem
+
+
+def _said_with_lines(path: Path, stderr: str) -> list[str]:
+    """The lines of `stderr` that do not say `path:LINE: ...` (warnings aside; an empty file has no line)."""
+    where = re.compile(re.escape(str(path)) + r":\d+: \S")
+    return [line for line in stderr.splitlines()
+            if not (where.match(line) or line.startswith("armctl: warning:")
+                    or line == f"{path}: the file is empty")]
+
+
+@given(mutated())
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_fuzzed_shipped_files_check_and_plan_or_exit_2_with_lines(tmp_path, case):
+    """What the user runs on a broken file: `armctl check` on an arm file, `armctl plan` on a
+    waypoint file. Either it works (exit 0), or it is bad input (exit 2) and every line it says
+    names the file and a line; never a fault (1) or an internal error (70)."""
+    from conftest import armctl_here
+
+    source, text = case
+    path = tmp_path / source.name
+    path.write_text(text)
+    command = "check" if source.parent.name == "arms" else "plan"
+    result = armctl_here(command, str(path))
+    assert result.returncode in (0, 2), (text, result.stderr[-2000:])
+    if result.returncode == 2:
+        assert not _said_with_lines(path, result.stderr), (text, result.stderr[-2000:])
