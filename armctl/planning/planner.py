@@ -382,7 +382,7 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
         keyframes.append(Keyframe(f"{only.name} (hold)", only.time + options.min_segment, only.angles, "hold",
                                   only.easing, only.waypoint))
     for _ in range(options.stretch_rounds):
-        _check_duration(keyframes, where)
+        _check_duration(keyframes, where, located)
         result = _build(arm, keyframes, interpolation)
         result.joint_space = _joint_space_segments(result, options)
         stretched = _check(result, options, located, problems)
@@ -396,19 +396,24 @@ def plan(waypoints: WaypointFile | Sequence[Waypoint], arm: Arm, *, start=None,
                 log.info("%s: interpolated in joint space: along the path of orientations the IK would arrive "
                          "on another branch than the pinned joints", _segment_name(result.keyframes, k, located))
             return result
-        keyframes = stretched
-    raise PlanningError(f"{where}: the velocity limits could not be met after "
-                        f"{options.stretch_rounds} rounds of stretching auto-timed segments")
+        keyframes, before = stretched, keyframes
+    k = next(k for k in range(1, len(keyframes))  # the first segment the last round still stretched
+             if keyframes[k].time - keyframes[k - 1].time > before[k].time - before[k - 1].time)
+    raise PlanningError(f"{_segment_name(keyframes, k, located)}: its joint speeds stay above their limits "
+                        f"after {options.stretch_rounds} round{'s' * (options.stretch_rounds != 1)} of stretching it (at most {_MAX_STRETCH:g} x each); "
+                        "give it a `duration:`, or add a waypoint between these two")
 
 
-def _check_duration(keyframes: list[Keyframe], where: str) -> None:
-    """PlanningError for a motion longer than MAX_DURATION (its samples would not fit in memory)."""
+def _check_duration(keyframes: list[Keyframe], where: str, located) -> None:
+    """PlanningError for a motion longer than MAX_DURATION (its samples would not fit in memory),
+    said at the waypoint that ends its longest part."""
     if keyframes[-1].time > MAX_DURATION:
         longest = max(range(1, len(keyframes)), key=lambda k: keyframes[k].time - keyframes[k - 1].time)
         span = keyframes[longest].time - keyframes[longest - 1].time
-        raise PlanningError(f"{where}: the motion would last {keyframes[-1].time / 3600:.3g} h; at most "
-                            f"{MAX_DURATION / 3600:g} h are planned (the longest part: {keyframes[longest].label}, "
-                            f"{span:.3g} s)")
+        wp = keyframes[longest].waypoint
+        raise PlanningError(f"{located(wp) if wp else where}: {keyframes[longest].label}: the motion would last "
+                            f"{keyframes[-1].time / 3600:.3g} h; at most {MAX_DURATION / 3600:g} h are planned "
+                            f"(its longest part, {span:.3g} s, arrives here)")
 
 
 def collision_checker(arm: Arm, obstacles=(), clearance: float | None = None) -> CollisionChecker:

@@ -42,7 +42,8 @@ def test_a_target_exactly_at_a_joint_limit_is_not_refused_for_round_off(tmp_path
 
 @pytest.mark.parametrize("hold", ["1.0e+6", "86401"])
 def test_a_motion_longer_than_a_day_is_refused_before_anything_is_sampled(tmp_path, hold):
-    with pytest.raises(PlanningError, match=rf"the motion would last .* h; at most {MAX_DURATION / 3600:g} h"):
+    with pytest.raises(PlanningError, match=rf"\.yaml:\d+: waypoints\[0\] \"a\".*: the motion would last .* h; "
+                                            rf"at most {MAX_DURATION / 3600:g} h"):
         plan(job(tmp_path, FIRST.replace("    time: 0\n", f"    time: 0\n    hold: {hold}\n")), ARM)
 
 
@@ -51,7 +52,7 @@ def test_an_arm_too_slow_to_finish_in_a_day_is_refused(tmp_path):
     arm_file.write_text((Path(__file__).resolve().parents[2] / "configs" / "arms" / "armctl-4.yaml").read_text()
                         .replace("max_velocity: 180 ", "max_velocity: 1.0e-6 ", 1))
     slow_arm = Arm.from_config(load_arm(arm_file))
-    with pytest.raises(PlanningError, match="the motion would last"):
+    with pytest.raises(PlanningError, match=r"\.yaml:\d+: waypoints\[1\] \"b\": the motion would last"):
         plan(job(tmp_path, FIRST + "  - name: b\n    shoulder: {euler: [30, -30, 0], seq: ZYX}\n"), slow_arm)
 
 
@@ -93,3 +94,13 @@ def test_a_limit_error_is_said_once_at_the_waypoint_that_breaks_it(tmp_path):
         plan(job(tmp_path, body), ARM)
     lines = str(caught.value).splitlines()
     assert len(lines) == 1 and '"too far"' in lines[0] and "elbow_pitch" in lines[0], lines
+
+
+def test_a_segment_still_too_fast_after_the_last_round_of_stretching_is_named():
+    from armctl.cli.common import load_job
+    from armctl.planning.planner import PlanOptions
+
+    job, spec = load_job(str(Path(__file__).resolve().parents[2] / "configs" / "waypoints" / "wave.yaml"), None)
+    with pytest.raises(PlanningError, match=r"wave\.yaml:\d+: segment waypoints\[1\] \"up-left\" → waypoints\[2\] .*: "
+                                            r"its joint speeds stay above their limits after 1 round of stretching it"):
+        plan(job, Arm.from_config(spec), options=PlanOptions(stretch_rounds=1))  # wave's needs two
