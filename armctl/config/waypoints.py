@@ -19,7 +19,7 @@ from armctl.config.arm import GROUPS, UNITS, AngleUnit, above_zero, at_least_zer
 from armctl.config.obstacles import Obstacle, read_clearance, read_obstacles
 from armctl.config.orientations import describe_forms, forms_present, hint_units, read_form
 from armctl.config.yamltree import (
-    INVALID, Mapping, Node, Problems, checked, choice, collector_paused, number, numbers, read_yaml, sequence, text,
+    INVALID, Mapping, Node, Problems, checked, choice, number, numbers, read_yaml, sequence, text,
 )
 from armctl.errors import ConfigProblem
 from armctl.trajectory.paths import INTERPOLATIONS
@@ -101,11 +101,7 @@ class WaypointFile:
 
 def load_waypoints(path: str | Path) -> WaypointFile:
     """Read and check a waypoint file; ConfigError listing every problem found."""
-    with collector_paused():
-        return _load(Path(path))
-
-
-def _load(path: Path) -> WaypointFile:
+    path = Path(path)
     root = read_yaml(path)
     problems = Problems(str(path))
     top = Mapping.of(root, problems)

@@ -28,12 +28,11 @@ converter accepts.
 from __future__ import annotations
 
 import difflib
-import gc
 import math
 import os
+import re
 import stat
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -314,21 +313,6 @@ def _syntax_error(error: yaml.MarkedYAMLError) -> tuple[int | None, str, str]:
     return (mark.line + 1 if mark is not None else None), "", f"YAML syntax error: {detail}"
 
 
-@contextmanager
-def collector_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector paused while a file is read: reading builds objects by
-    the hundred thousand that form no cycles, and each collection of them rescanned the ones
-    before (a third of the reading time of a 10 000-waypoint file). What was garbage is
-    collected once it runs again."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()
-
-
 def read_yaml(path: str | Path) -> Node:
     """A YAML file -> its root node; UnreadableFile if it cannot be read, ConfigError if it
     is not UTF-8 or cannot be parsed."""
@@ -487,9 +471,18 @@ def integer(node: Node, problems: Problems) -> Any:
     return problems.expected(node, "an integer")
 
 
+# a float as YAML 1.2 writes it, which YAML 1.1 (PyYAML) reads as text when it has an exponent and
+# no dot: `5e-3`, `1e6`
+_EXPONENT_FORM = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
+
+
 def number(node: Node, problems: Problems) -> Any:
-    """A finite int or float within ±MAX_MAGNITUDE, as float."""
+    """A finite int or float within ±MAX_MAGNITUDE, as float; an unquoted `5e-3` is a number too."""
     value = node.value
+    if isinstance(value, str) and not node.yaml.style and _EXPONENT_FORM.fullmatch(value):  # plain: None or ""
+        value = float(value)
+        if math.isinf(value):  # 1e999
+            return _too_large(node, problems)
     if isinstance(value, (int, float)) and not isinstance(value, bool) and \
             not (isinstance(value, float) and not math.isfinite(value)):
         # ints compared as ints: a 400-digit one does not overflow

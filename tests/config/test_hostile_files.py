@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -210,3 +211,30 @@ def test_fuzzed_shipped_files_check_and_plan_or_exit_2_with_lines(tmp_path, case
     assert result.returncode in (0, 2), (text, result.stderr[-2000:])
     if result.returncode == 2:
         assert not _said_with_lines(path, result.stderr), (text, result.stderr[-2000:])
+
+
+def test_an_exponent_without_a_dot_is_a_number_unless_quoted(tmp_path):
+    """YAML 1.1 (PyYAML) reads `5e-3` as text, YAML 1.2 and people as a number: a number where a
+    number is meant; quoted, it is text as ever."""
+    path = tmp_path / "file.yaml"
+    text = waypoint(duration="2e0", elbow="{angle: 1e1}")
+    path.write_text(text.replace("units: deg\n", "units: deg\nclearance: 5e-3\n"))
+    job = load_waypoints(path)
+    read = job.clearance, job.waypoints[1].duration, job.waypoints[1].groups["elbow"].angle
+    assert read == (5e-3, 2.0, 10.0 * np.pi / 180)
+    said = problem_of(tmp_path, waypoint(duration='"2e0"', elbow="{angle: -1e999}"))
+    assert "file.yaml:8: waypoints[1].duration: expected a finite number, got '2e0'" in said, said
+    assert "file.yaml:9: waypoints[1].elbow.angle: too large: '-1e999'" in said, said
+
+
+def test_the_documented_bounds_are_the_code_s():
+    from armctl.config.arm import MAX_OFFSET, MIN_LINK_RADIUS
+    from armctl.config.waypoints import MAX_WAYPOINTS
+    from armctl.config.yamltree import MAX_MAGNITUDE
+    from armctl.planning.planner import MAX_DURATION
+
+    doc = (ROOT / "docs" / "waypoint-files.md").read_text().split("## Bounds", 1)[1]
+    for shown in (f"| a file | {MAX_FILE_BYTES // 2 ** 20} MiB", f"| {MAX_DEPTH} levels", f"| {MAX_NODES:,} nodes",
+                  f"| waypoints in a file | {MAX_WAYPOINTS:,} |", f"| a motion | {MAX_DURATION / 3600:g} h",
+                  f"±{MAX_MAGNITUDE:.0e}".replace("+0", ""), f"±{MAX_OFFSET:g} m", f"at least {MIN_LINK_RADIUS * 1e3:g} mm"):
+        assert shown.replace(",", " ") in doc, shown
