@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING
@@ -49,6 +49,7 @@ _MOST_CHECK_SAMPLES = 4001
 MAX_DURATION = 24 * 3600.0  # [s] the longest motion planned
 _PIN_TOLERANCE = 1e-6  # [rad] a path's IK ending this close to a `joints:` pin ends on it
 _JUMP = math.radians(30.0)  # [rad] a joint step this large between two check samples is a jump
+_CHUNK_SAMPLES = 2 ** 16  # check samples solved and checked at once (~25 MB of working memory)
 # The free parameter's offsets tried, nearest first, when the default pose of a tool target
 # collides: every 10° round the circle (the elbow's swivel, or a planar arm's tool pitch).
 _ALTERNATIVES = tuple(math.radians(sign * a) for a in range(10, 181, 10) for sign in (1, -1))[:-1]
@@ -140,7 +141,7 @@ class Plan:
                                         previous=start, check_limits=False).angles
         return angles
 
-    @property
+    @cached_property
     def _times(self) -> np.ndarray:
         return np.array([k.time for k in self.keyframes])
 
@@ -496,61 +497,28 @@ def _build(arm: Arm, keyframes: list[Keyframe], interpolation: str) -> Plan:
 
 def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> list[Keyframe] | None:
     """Solve the whole plan densely; record limit problems; stretched keyframes if any auto-timed
-    segment is too fast, else None (the plan stands, with its check samples stored)."""
+    segment is too fast, else None (the plan stands, with its check samples stored). Solved and
+    checked a chunk of segments at a time, so the working memory is that of a chunk's samples."""
     arm, frames, times = result.arm, result.keyframes, result._times
-    t = np.unique(np.concatenate([np.linspace(a, b, _check_samples(a, b, k.timed_by, options))
-                                  for a, b, k in zip(times[:-1], times[1:], frames[1:])]))
-    angles = result.joint_angles(t)
-    segment = _arriving(times, t)
-
-    def name_segment(k: int) -> str:
-        return _segment_name(frames, k, located)
-
-    outside = (angles < arm.lower - 1e-9) | (angles > arm.upper + 1e-9)
-    if np.any(outside):
-        i, j = np.argwhere(outside)[0]
-        problems.append(
-            f"{name_segment(segment[i])}: joint {arm.joint_names[j]} would reach "
-            f"{math.degrees(angles[i, j]):.1f}° at t = {t[i]:.2f} s, outside its limits "
-            f"[{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]: the interpolated "
-            "orientation leaves the joint range; add a waypoint between these two")
-        return None
-
-    steps = np.abs(np.diff(angles, axis=0))  # interval i: t[i] .. t[i+1]
-    jumps = steps > _JUMP
-    if np.any(jumps):
-        i, j = np.argwhere(jumps)[0]
-        problems.append(
-            f"{name_segment(segment[i + 1])}: joint {arm.joint_names[j]} would jump "
-            f"{math.degrees(steps[i, j]):.0f}° between t = {t[i]:.3f} s and {t[i + 1]:.3f} s: the path passes "
-            "through or very near a singularity of the arm, where the joint angles change branch; add a "
-            "waypoint that steers around it")
-        return None
-    speed = steps / np.diff(t)[:, None]
-    interval_segment = segment[1:]  # sorted: each segment's intervals are one run
-    ratio = speed / arm.max_velocity
-    stretch = np.ones(len(frames))
-    bounds = np.searchsorted(interval_segment, np.arange(1, len(frames) + 1))
-    for k in range(1, len(frames)):
-        if bounds[k - 1] == bounds[k]:
-            continue
-        worst = ratio[bounds[k - 1]:bounds[k]].max(axis=0)
-        j = int(np.argmax(worst))
-        if worst[j] <= 1.0 + 1e-6:
-            continue
-        if frames[k].timed_by == "file":
-            span = frames[k].time - frames[k - 1].time
-            problems.append(
-                f"{name_segment(k)} ({span:g} s): joint "
-                f"{arm.joint_names[j]} would need {math.degrees(worst[j] * arm.max_velocity[j]):.0f}°/s, above "
-                f"its limit {math.degrees(arm.max_velocity[j]):.0f}°/s; give this segment at least "
-                f"{span * worst[j]:.2f} s, or leave its time out to have it timed from the limits")
-        else:
-            stretch[k] = min(worst[j] * 1.05, _MAX_STRETCH)
-    if problems:
+    counts = [_check_samples(a, b, k.timed_by, options) for a, b, k in zip(times[:-1], times[1:], frames[1:])]
+    stretch, too_fast = np.ones(len(frames)), []  # too_fast: the file-timed segments' problems
+    kept_t, kept_q = [], []
+    for ks in _chunks(counts):
+        t = np.unique(np.concatenate([np.linspace(times[k - 1], times[k], counts[k - 1]) for k in ks]))
+        t = t[1:] if kept_t else t  # the chunk's first time ends the chunk before
+        angles = result.joint_angles(t)
+        joined_t = t if not kept_t else np.concatenate([kept_t[-1][-1:], t])  # with the sample before
+        joined_q = angles if not kept_q else np.concatenate([kept_q[-1][-1:], angles])
+        if not _within_limits(arm, frames, times, joined_t, joined_q, located, problems):
+            return None
+        _stretches(arm, frames, times, joined_t, joined_q, ks, stretch, located, too_fast)
+        kept_t.append(t)
+        kept_q.append(angles)
+    if too_fast:
+        problems.extend(too_fast)
         return None
     if np.all(stretch == 1.0):
-        result.check_times, result.check_angles = t, angles
+        result.check_times, result.check_angles = np.concatenate(kept_t), np.concatenate(kept_q)
         return None
     spans = np.diff(times) * stretch[1:]
     new_times = np.concatenate([[0.0], np.cumsum(spans)])
@@ -558,6 +526,71 @@ def _check(result: Plan, options: PlanOptions, located, problems: list[str]) -> 
              int(np.sum(stretch > 1.0)))
     return [Keyframe(k.name, float(nt), k.angles, k.timed_by, k.easing, k.waypoint)
             for k, nt in zip(frames, new_times)]
+
+
+def _chunks(counts: list[int]) -> Iterator[range]:
+    """Runs of consecutive segments (keyframes k, 1-based, of `counts` check samples each) with at
+    most _CHUNK_SAMPLES samples together, a longer segment alone."""
+    start, total = 1, 0
+    for k, count in enumerate(counts, start=1):
+        if total and total + count > _CHUNK_SAMPLES:
+            yield range(start, k)
+            start, total = k, 0
+        total += count
+    yield range(start, len(counts) + 1)
+
+
+def _within_limits(arm: Arm, frames: list[Keyframe], times: np.ndarray, t: np.ndarray, angles: np.ndarray,
+                   located, problems: list[str]) -> bool:
+    """Whether the samples t (m,) [s], angles (m, n) [rad] stay within the joint limits and never
+    jump; else the first problem is recorded."""
+    segment = _arriving(times, t)
+    outside = (angles < arm.lower - 1e-9) | (angles > arm.upper + 1e-9)
+    if np.any(outside):
+        i, j = np.argwhere(outside)[0]
+        problems.append(
+            f"{_segment_name(frames, segment[i], located)}: joint {arm.joint_names[j]} would reach "
+            f"{math.degrees(angles[i, j]):.1f}° at t = {t[i]:.2f} s, outside its limits "
+            f"[{math.degrees(arm.lower[j]):.1f}°, {math.degrees(arm.upper[j]):.1f}°]: the interpolated "
+            "orientation leaves the joint range; add a waypoint between these two")
+        return False
+    steps = np.abs(np.diff(angles, axis=0))  # interval i: t[i] .. t[i+1]
+    jumps = steps > _JUMP
+    if np.any(jumps):
+        i, j = np.argwhere(jumps)[0]
+        problems.append(
+            f"{_segment_name(frames, segment[i + 1], located)}: joint {arm.joint_names[j]} would jump "
+            f"{math.degrees(steps[i, j]):.0f}° between t = {t[i]:.3f} s and {t[i + 1]:.3f} s: the path passes "
+            "through or very near a singularity of the arm, where the joint angles change branch; add a "
+            "waypoint that steers around it")
+        return False
+    return True
+
+
+def _stretches(arm: Arm, frames: list[Keyframe], times: np.ndarray, t: np.ndarray, angles: np.ndarray,
+               ks: range, stretch: np.ndarray, located, problems: list[str]) -> None:
+    """For each segment k in `ks` (its samples among t (m,) [s], angles (m, n) [rad]) faster than
+    a joint's max_velocity: an auto-timed one gets `stretch[k]`, one timed by the file a problem."""
+    speed = np.abs(np.diff(angles, axis=0)) / np.diff(t)[:, None]
+    ratio = speed / arm.max_velocity
+    interval_segment = _arriving(times, t)[1:]  # sorted: each segment's intervals are one run
+    bounds = np.searchsorted(interval_segment, np.arange(ks.start, ks.stop + 1))
+    for k, first, end in zip(ks, bounds[:-1], bounds[1:]):
+        if first == end:
+            continue
+        worst = ratio[first:end].max(axis=0)
+        j = int(np.argmax(worst))
+        if worst[j] <= 1.0 + 1e-6:
+            continue
+        if frames[k].timed_by == "file":
+            span = frames[k].time - frames[k - 1].time
+            problems.append(
+                f"{_segment_name(frames, k, located)} ({span:g} s): joint "
+                f"{arm.joint_names[j]} would need {math.degrees(worst[j] * arm.max_velocity[j]):.0f}°/s, above "
+                f"its limit {math.degrees(arm.max_velocity[j]):.0f}°/s; give this segment at least "
+                f"{span * worst[j]:.2f} s, or leave its time out to have it timed from the limits")
+        else:
+            stretch[k] = min(worst[j] * 1.05, _MAX_STRETCH)
 
 
 def _joint_space_segments(result: Plan, options: PlanOptions) -> frozenset[int]:
@@ -596,10 +629,14 @@ def _arriving(times: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def _segment_rows(times: np.ndarray, t: np.ndarray) -> list[tuple[int, slice]]:
-    """For each segment (the keyframe k = 1 .. len(times) - 1 it arrives at), the rows of the
-    sorted times t (m,) [s] inside it; a slice may be empty."""
-    bounds = np.searchsorted(_arriving(times, t), np.arange(1, len(times) + 1))
-    return [(k, slice(bounds[k - 1], bounds[k])) for k in range(1, len(times))]
+    """For each segment from the first to the last that the sorted times t (m,) [s] reach (the
+    keyframe k, 1 .. len(times) - 1, it arrives at), the rows of t inside it; a slice may be empty."""
+    if not len(t):
+        return []
+    arriving = _arriving(times, t)
+    first, last = int(arriving[0]), int(arriving[-1])
+    bounds = np.searchsorted(arriving, np.arange(first, last + 2)).tolist()
+    return [(k, slice(bounds[i], bounds[i + 1])) for i, k in enumerate(range(first, last + 1))]
 
 
 def _segment_name(frames: list[Keyframe], k: int, located) -> str:
