@@ -222,11 +222,14 @@ class BusServer:
             self._counts[key] += 1
 
     def goals_changed(self) -> None:
-        """Start a profile on every servo with torque on whose Goal Position was written (now)."""
+        """Start a profile on every servo with torque on whose Goal Position was written (now), its
+        Moving and trajectory registers at once: a read after the write sees the motion begun, as
+        from a real servo, whose control cycle passes before the next packet can arrive."""
         t = self.now()
         for servo in self.servos:
             if servo.goal_written and servo.torque_on:
                 servo.start_profile(t)
+                servo.refresh_motion(t)
 
     def heard(self, servo_id: int, servos: list[VirtualServo]) -> None:
         """An instruction packet for `servo_id` (or broadcast) arrived: those of `servos` (the ones

@@ -315,6 +315,11 @@ class VirtualServo:
         self.set("Present_Temperature", ROOM_TEMPERATURE)
         self._set_motion(present, raw_velocity, time)
 
+    def refresh_motion(self, time: float) -> None:
+        """Moving, Moving Status and the trajectory registers at bus time `time` [s], from the
+        present registers of the last update (a profile just started shows at once)."""
+        self._set_motion(self.get("Present_Position"), self.get("Present_Velocity"), time)
+
     def _set_motion(self, present: int, raw_velocity: int, time: float) -> None:
         """Position/Velocity Trajectory, Moving Status and Moving at bus time `time` [s]."""
         if not self.torque_on:

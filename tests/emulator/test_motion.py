@@ -125,6 +125,21 @@ def test_time_based_profile_takes_profile_velocity_milliseconds(sdk):
         assert max(s.velocity_trajectory for s in samples) == pytest.approx(cruise, abs=1)
 
 
+def test_a_read_just_after_a_goal_sees_the_motion_begun(sdk):
+    """Moving and the profile bit are set with the write, not at the next update of the present
+    registers (which may come up to a millisecond later)."""
+    with VirtualBus(mixed_arm()) as bus:
+        port, ph = sdk(bus)
+        for _ in range(20):
+            start = move(port, ph, 400, velocity=50, acceleration=20)
+            servo = bus.servo(1)  # the registers as the write's status packet left them
+            assert servo.get("Moving") == 1 and servo.get("Moving_Status") & 0x02
+            first = sample(port, ph, 1)
+            assert first.moving and first.status & 0x02, (first.moving, first.status)
+            ok(write(port, ph, 1, TORQUE, 0, 1))  # and back at rest for the next round
+            assert sample(port, ph, 1).position == start
+
+
 def test_goals_streamed_every_cycle_move_without_stopping(sdk):
     """Each new goal is planned from the setpoint's speed: the speed never drops to 0 on the way."""
     with VirtualBus(mixed_arm()) as bus:
