@@ -67,12 +67,21 @@ def find_arm(name_or_path: str | Path) -> Path:
     if looks_like_path:
         return given
     preset = presets_dir() / f"{text_form}{PRESET_SUFFIX}"
-    if preset.is_file():
+    if _is_file(preset):
         return preset
-    if given.is_file():
+    if _is_file(given):
         return given
     raise UnreadableFile(ConfigProblem(text_form, None, "", "no such arm file or preset; presets: "
                                        + ", ".join(preset_names())))
+
+
+def _is_file(path: Path) -> bool:
+    """Whether `path` is a file; False also where the name cannot be looked up (too long: Path.is_file
+    raises OSError ENAMETOOLONG)."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
 
 
 # -- the reader ----------------------------------------------------------------------

@@ -32,12 +32,21 @@ def _auto_duration(arm: Arm, delta: np.ndarray, easing: str, options: PlanOption
     return float(max(options.min_segment, np.max(by_speed), np.max(by_accel)))
 
 
+MIN_SPAN = 1e-3  # [s] the shortest segment or hold: a servo's control cycle, and time to sample it
+
+
 def timed_keyframes(items, targets, arm: Arm, start, easing: str, options: PlanOptions, located,
                      problems: list[str]) -> list[Keyframe]:
     """Arrival times of every waypoint (plus start and hold keyframes)."""
     frames: list[Keyframe] = []
 
     def add(name, time, angles, timed_by, wp=None, segment_easing=easing):
+        if frames and wp is not None and time - frames[-1].time < MIN_SPAN:  # 1e-310 s: two equal times
+            what, lasting = ("its hold", wp.hold) if timed_by == "hold" else \
+                (f"the segment from {frames[-1].label}", time - frames[-1].time)
+            problems.append(f"{located(wp)}: {wp.label}: {what} would last {lasting:.3g} s; "
+                            f"at least {MIN_SPAN * 1e3:g} ms (a servo's control cycle)")
+            time = frames[-1].time + MIN_SPAN  # to judge the waypoints after it
         frames.append(Keyframe(name, time, np.asarray(angles, dtype=float), timed_by, segment_easing, wp))
 
     first, rest = items[0], list(zip(items[1:], targets[1:]))

@@ -4,6 +4,7 @@ the CLI), never a crash, a hang or a memory blow-up; and a fuzz test over the sh
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -101,6 +102,7 @@ def test_check_of_an_arm_file_builds_what_a_run_builds(tmp_path):
     ("plan", HEAD.replace(f"arm: {ARM}", "arm: 1e308"),
      "file.yaml:1: arm: 1e308: no such arm file or preset; presets: armctl-4"),
     ("plan", "# no arm\n" + HEAD.split("\n", 1)[1], "file.yaml:2: arm: the file names no arm; add `arm: "),
+    ("plan", HEAD.replace(f"arm: {ARM}", "arm: " + "x" * 300), "file.yaml:1: arm: xxxxx"),  # too long a file name
 ])
 def test_the_commands_say_the_line_of_a_file_found_by_fuzzing(tmp_path, command, text, said):
     from conftest import armctl_here
@@ -187,6 +189,16 @@ def test_fuzzed_shipped_files_load_or_say_where(tmp_path, case):
             assert problem.line is not None or problem.message in ("the file is empty",) or problem.field, problem
 
 
+def _placed(tmp_path: Path, source: Path, text: str) -> Path:
+    """`text` written where `source` sits relative to the shipped arm files (configs/arms/ copied
+    beside it), so that a waypoint file's `arm: ../arms/...` still names its arm; the path."""
+    shutil.copytree(ROOT / "configs" / "arms", tmp_path / "arms", dirs_exist_ok=True)
+    path = tmp_path / source.parent.name / source.name
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text)
+    return path
+
+
 def _said_with_lines(path: Path, stderr: str) -> list[str]:
     """The lines of `stderr` that do not say `path:LINE: ...` (warnings aside; an empty file has no line)."""
     where = re.compile(re.escape(str(path)) + r":\d+: \S")
@@ -204,8 +216,7 @@ def test_fuzzed_shipped_files_check_and_plan_or_exit_2_with_lines(tmp_path, case
     from conftest import armctl_here
 
     source, text = case
-    path = tmp_path / source.name
-    path.write_text(text)
+    path = _placed(tmp_path, source, text)
     command = "check" if source.parent.name == "arms" else "plan"
     result = armctl_here(command, str(path))
     assert result.returncode in (0, 2), (text, result.stderr[-2000:])
@@ -238,3 +249,40 @@ def test_the_documented_bounds_are_the_code_s():
                   f"| waypoints in a file | {MAX_WAYPOINTS:,} |", f"| a motion | {MAX_DURATION / 3600:g} h",
                   f"±{MAX_MAGNITUDE:.0e}".replace("+0", ""), f"±{MAX_OFFSET:g} m", f"at least {MIN_LINK_RADIUS * 1e3:g} mm"):
         assert shown.replace(",", " ") in doc, shown
+
+
+NUMBER = re.compile(r"(?<![\w.])-?\d+\.?\d*(?![\w.])")
+
+
+@st.composite
+def rescaled(draw) -> tuple[Path, str]:
+    """A shipped file with one to three of its numbers (outside comments) scaled: mostly still valid."""
+    source = draw(st.sampled_from(SHIPPED))
+    lines = source.read_text().splitlines(keepends=True)
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(lines) - 1))
+        body, hash_, note = lines[i].partition("#")
+        found = list(NUMBER.finditer(body))
+        if found:
+            at = draw(st.sampled_from(found))
+            value = float(at.group()) * draw(st.sampled_from([0.0, 0.3, 0.9, 1.1, 2.0, -1.0]))
+            lines[i] = body[:at.start()] + f"{value:.4g}" + body[at.end():] + hash_ + note
+    return source, "".join(lines)
+
+
+@given(rescaled())
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_what_plan_accepts_runs(tmp_path, case):
+    """A rescaled arm file runs a demo, a rescaled waypoint file runs on its arm: when `armctl plan`
+    accepts it, `armctl run` in simulation completes it (exit 0) — never a refusal or fault after."""
+    from conftest import armctl_here
+
+    source, text = case
+    path = _placed(tmp_path, source, text)
+    args = (str(ROOT / "configs" / "waypoints" / "wave.yaml"), "--arm", str(path)) if source.parent.name == "arms" \
+        else (str(path),)
+    if source.parent.name == "arms" and "openmanipulator" in source.name:
+        args = (str(ROOT / "configs" / "waypoints" / "openmanipulator-x.yaml"), "--arm", str(path))
+    if armctl_here("plan", *args).returncode == 0:
+        result = armctl_here("run", *args)
+        assert result.returncode == 0, (text, result.stderr[-2000:])

@@ -3,6 +3,7 @@ samples per segment bounded whatever its duration (memory and time linear in the
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -104,3 +105,15 @@ def test_a_segment_still_too_fast_after_the_last_round_of_stretching_is_named():
     with pytest.raises(PlanningError, match=r"wave\.yaml:\d+: segment waypoints\[1\] \"up-left\" → waypoints\[2\] .*: "
                                             r"its joint speeds stay above their limits after 1 round of stretching it"):
         plan(job, Arm.from_config(spec), options=PlanOptions(stretch_rounds=1))  # wave's needs two
+
+
+@pytest.mark.parametrize("field, said", [
+    ("hold: 1.0e-310", 'its hold would last 1e-310 s; at least 1 ms'),
+    ("duration: 0.0005", 'the segment from waypoints[0] "a" would last 0.0005 s; at least 1 ms'),
+    ("time: 0.0002", 'the segment from waypoints[0] "a" would last 0.0002 s; at least 1 ms'),
+])
+def test_a_segment_or_hold_shorter_than_a_control_cycle_is_refused_at_its_line(tmp_path, field, said):
+    """Found by fuzzing: `duration: 1e-310` gave two equal keyframe times and an error without a line."""
+    with pytest.raises(PlanningError) as refused:
+        plan(job(tmp_path, FIRST + f"  - name: b\n    elbow: {{angle: 10}}\n    {field}\n"), ARM)
+    assert re.search(r"\.yaml:\d+: waypoints\[1\] \"b\": " + re.escape(said), str(refused.value)), str(refused.value)
