@@ -243,11 +243,13 @@ def test_the_documented_bounds_are_the_code_s():
     from armctl.config.waypoints import MAX_WAYPOINTS
     from armctl.config.yamltree import MAX_MAGNITUDE
     from armctl.planning.planner import MAX_DURATION
+    from armctl.planning.timing import MIN_SPAN
 
     doc = (ROOT / "docs" / "waypoint-files.md").read_text().split("## Bounds", 1)[1]
     for shown in (f"| a file | {MAX_FILE_BYTES // 2 ** 20} MiB", f"| {MAX_DEPTH} levels", f"| {MAX_NODES:,} nodes",
                   f"| waypoints in a file | {MAX_WAYPOINTS:,} |", f"| a motion | {MAX_DURATION / 3600:g} h",
-                  f"±{MAX_MAGNITUDE:.0e}".replace("+0", ""), f"±{MAX_OFFSET:g} m", f"at least {MIN_LINK_RADIUS * 1e3:g} mm"):
+                  f"±{MAX_MAGNITUDE:.0e}".replace("+0", ""), f"±{MAX_OFFSET:g} m", f"at least {MIN_LINK_RADIUS * 1e3:g} mm",
+                  f"A segment or a hold lasts at least {MIN_SPAN * 1e3:g} ms"):
         assert shown.replace(",", " ") in doc, shown
 
 
