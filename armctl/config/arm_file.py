@@ -18,8 +18,9 @@ from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GR
                                check_travel, check_within)
 from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
-                                    choice, integer, number, numbers, read_yaml, sequence, text)
-from armctl.errors import ConfigError, ConfigProblem
+                                    choice, integer, number, numbers, read_yaml, sequence, text,
+                                    UnreadableFile)
+from armctl.errors import ConfigProblem
 from armctl.resources import data_dir
 from armctl.dynamixel.baud import baud_rates
 from armctl.dynamixel.table import MODELS_BY_NAME
@@ -66,12 +67,21 @@ def find_arm(name_or_path: str | Path) -> Path:
     if looks_like_path:
         return given
     preset = presets_dir() / f"{text_form}{PRESET_SUFFIX}"
-    if preset.is_file():
+    if _is_file(preset):
         return preset
-    if given.is_file():
+    if _is_file(given):
         return given
-    raise ConfigError(ConfigProblem(text_form, None, "", "no such arm file or preset; presets: "
-                                    + ", ".join(preset_names())))
+    raise UnreadableFile(ConfigProblem(text_form, None, "", "no such arm file or preset; presets: "
+                                       + ", ".join(preset_names())))
+
+
+def _is_file(path: Path) -> bool:
+    """Whether `path` is a file; False also where the name cannot be looked up (too long: Path.is_file
+    raises OSError ENAMETOOLONG)."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
 
 
 # -- the reader ----------------------------------------------------------------------

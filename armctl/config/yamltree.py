@@ -30,6 +30,7 @@ from __future__ import annotations
 import difflib
 import math
 import os
+import re
 import stat
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -63,6 +64,9 @@ MAX_NODES = 100_000  # nodes that aliases and merges may add when expanded
 MAX_MAGNITUDE = 1e9  # a number (in its field's unit) is at most this large
 _LONGEST_SHOWN = 40  # characters of a value quoted in a message
 _CONSTRUCTOR = yaml.constructor.SafeConstructor()  # turns scalar nodes into values (one is enough)
+# the tags of plain scalars (text, numbers, true/false, null), whose constructors return their value
+_PLAIN_SCALARS = {f"tag:yaml.org,2002:{kind}": _CONSTRUCTOR.yaml_constructors[f"tag:yaml.org,2002:{kind}"]
+                  for kind in ("str", "int", "float", "bool", "null")}
 
 
 class _Tagged:
@@ -119,7 +123,10 @@ class Node:
         """The Python value of a scalar (str, int, float, bool, None, date); None otherwise."""
         if not isinstance(self.yaml, yaml.ScalarNode):
             return None
+        plain = _PLAIN_SCALARS.get(self.yaml.tag)
         try:
+            if plain is not None:  # the constructor itself: construct_object's bookkeeping costs 3x as much
+                return plain(_CONSTRUCTOR, self.yaml)
             return _CONSTRUCTOR.construct_object(self.yaml, deep=True)
         except yaml.constructor.ConstructorError:
             return _Tagged(self.yaml.tag)
@@ -216,6 +223,17 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
     return []
 
 
+def _check_depth(root: yaml.Node) -> None:
+    """_Refused where nesting passes MAX_DEPTH, in a tree (a document without aliases)."""
+    stack = [(root, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise _Refused(node.start_mark, f"nested deeper than {MAX_DEPTH} levels")
+        if not isinstance(node, yaml.ScalarNode):
+            stack.extend((child, depth + 1) for child in _children(node))
+
+
 def _check_bounds(root: yaml.Node) -> None:
     """_Refused where nesting passes MAX_DEPTH or aliases add more than MAX_NODES nodes, both
     counted with aliases expanded, or an alias is inside the node it names (a cycle). An
@@ -251,8 +269,8 @@ def parse_yaml(text: str, file: str) -> Node:
     bound exceeded (see the module's docstring)."""
     try:
         root = yaml.compose(text, Loader=_LOADER)
-        if root is not None:
-            _check_bounds(root)
+        if root is not None:  # without an alias (`*name`) the graph is a tree: only its depth can be too much
+            (_check_bounds if "*" in text else _check_depth)(root)
     except RecursionError:  # PyYAML's pure-Python composer, without libyaml, on very deep nesting
         raise ConfigError(ConfigProblem(file, None, "", f"nested deeper than {MAX_DEPTH} levels (far deeper)")) \
             from None
@@ -460,9 +478,18 @@ def integer(node: Node, problems: Problems) -> Any:
     return problems.expected(node, "an integer")
 
 
+# a float as YAML 1.2 writes it, which YAML 1.1 (PyYAML) reads as text when it has an exponent and
+# no dot: `5e-3`, `1e6`
+_EXPONENT_FORM = re.compile(r"[-+]?(\.[0-9]+|[0-9]+(\.[0-9]*)?)[eE][-+]?[0-9]+")
+
+
 def number(node: Node, problems: Problems) -> Any:
-    """A finite int or float within ±MAX_MAGNITUDE, as float."""
+    """A finite int or float within ±MAX_MAGNITUDE, as float; an unquoted `5e-3` is a number too."""
     value = node.value
+    if isinstance(value, str) and not node.yaml.style and _EXPONENT_FORM.fullmatch(value):  # plain: None or ""
+        value = float(value)
+        if math.isinf(value):  # 1e999
+            return _too_large(node, problems)
     if isinstance(value, (int, float)) and not isinstance(value, bool) and \
             not (isinstance(value, float) and not math.isfinite(value)):
         # ints compared as ints: a 400-digit one does not overflow

@@ -4,10 +4,12 @@ the CLI), never a crash, a hang or a memory blow-up; and a fuzz test over the sh
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -95,6 +97,21 @@ def test_check_of_an_arm_file_builds_what_a_run_builds(tmp_path):
     assert (result.returncode, result.stdout) == (0, f"{ARM}: ok\n"), result.stderr
 
 
+@pytest.mark.parametrize("command, text, said", [
+    ("check", "? {joints: 1}\n: 1\njoints: []\n", "file.yaml:1: expected text keys, got a mapping"),
+    ("plan", HEAD.replace(f"arm: {ARM}", "arm: 1e308"),
+     "file.yaml:1: arm: 1e308: no such arm file or preset; presets: armctl-4"),
+    ("plan", "# no arm\n" + HEAD.split("\n", 1)[1], "file.yaml:2: arm: the file names no arm; add `arm: "),
+    ("plan", HEAD.replace(f"arm: {ARM}", "arm: " + "x" * 300), "file.yaml:1: arm: xxxxx"),  # too long a file name
+])
+def test_the_commands_say_the_line_of_a_file_found_by_fuzzing(tmp_path, command, text, said):
+    from conftest import armctl_here
+
+    (tmp_path / "file.yaml").write_text(text)
+    result = armctl_here(command, str(tmp_path / "file.yaml"))
+    assert result.returncode == 2 and f"{tmp_path}/{said}" in result.stderr, result.stderr
+
+
 @pytest.mark.parametrize("target, reason", [
     ("/dev/zero", "not a regular file"),
     ("{tmp}", "not a regular file"),
@@ -127,6 +144,10 @@ SHIPPED = sorted((ROOT / "configs").rglob("*.yaml"))
 NASTY = ["", "~", "[", "]", "{", "}", ":", "- ", "&x ", "*x", "<<: ", "!!float ", "!!int x", "1e999", "-.inf",
          ".nan", "1.0e+400", "9" * 30, "5e-324", "2001-02-30", "\t", "\x00", "é", "'", '"', "#", "? ", "|", ">",
          "null", "true", "[[[[[[[[[[[[[[[[[[[[", "0x1F", "0o17", "1_000"]
+# values put in place of a key's value: numbers at and past every bound, wrong shapes and types
+VALUES = ["0", "-0.0", "1e-310", "1e308", "-1e308", "1e9", "1.1e9", ".inf", ".nan", "[]", "{}", "[0, 0, 0]",
+          "[0, 0, 0, 0]", "[1e308, 1e308, 1e308]", "[1e160, 0, 0, 1e160]", "[.nan, 0, 0, 1]", "x" * 300, "-1", "1",
+          "0.0001", "100000", "'1'", "yes", "[1, 2]", "{angle: 0}", "*x", "ZYX", "é"]
 
 
 @st.composite
@@ -135,9 +156,11 @@ def mutated(draw) -> tuple[Path, str]:
     lines = source.read_text().splitlines(keepends=True)
     for _ in range(draw(st.integers(1, 4))):
         i = draw(st.integers(0, len(lines) - 1))
-        action = draw(st.sampled_from(["delete", "duplicate", "insert", "truncate"]))
+        action = draw(st.sampled_from(["delete", "duplicate", "insert", "truncate", "replace"]))
         if action == "delete":
             del lines[i]
+        elif action == "replace" and ": " in lines[i]:  # `key: value  # note` -> `key: <another value>`
+            lines[i] = lines[i][:lines[i].index(": ") + 2] + draw(st.sampled_from(VALUES)) + "\n"
         elif action == "duplicate":
             lines.insert(i, lines[i])
         elif action == "truncate":
@@ -164,3 +187,104 @@ def test_fuzzed_shipped_files_load_or_say_where(tmp_path, case):
             assert problem.file == str(path) or problem.file.endswith(".yaml"), problem
             assert problem.message, problem
             assert problem.line is not None or problem.message in ("the file is empty",) or problem.field, problem
+
+
+def _placed(tmp_path: Path, source: Path, text: str) -> Path:
+    """`text` written where `source` sits relative to the shipped arm files (configs/arms/ copied
+    beside it), so that a waypoint file's `arm: ../arms/...` still names its arm; the path."""
+    shutil.copytree(ROOT / "configs" / "arms", tmp_path / "arms", dirs_exist_ok=True)
+    path = tmp_path / source.parent.name / source.name
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def _said_with_lines(path: Path, stderr: str) -> list[str]:
+    """The lines of `stderr` that do not say `path:LINE: ...` (warnings aside; an empty file has no line)."""
+    where = re.compile(re.escape(str(path)) + r":\d+: \S")
+    return [line for line in stderr.splitlines()
+            if not (where.match(line) or line.startswith("armctl: warning:")
+                    or line == f"{path}: the file is empty")]
+
+
+@given(mutated())
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_fuzzed_shipped_files_check_and_plan_or_exit_2_with_lines(tmp_path, case):
+    """What the user runs on a broken file: `armctl check` on an arm file, `armctl plan` on a
+    waypoint file. Either it works (exit 0), or it is bad input (exit 2) and every line it says
+    names the file and a line; never a fault (1) or an internal error (70)."""
+    from conftest import armctl_here
+
+    source, text = case
+    path = _placed(tmp_path, source, text)
+    command = "check" if source.parent.name == "arms" else "plan"
+    result = armctl_here(command, str(path))
+    assert result.returncode in (0, 2), (text, result.stderr[-2000:])
+    if result.returncode == 2:
+        assert not _said_with_lines(path, result.stderr), (text, result.stderr[-2000:])
+
+
+def test_an_exponent_without_a_dot_is_a_number_unless_quoted(tmp_path):
+    """YAML 1.1 (PyYAML) reads `5e-3` as text, YAML 1.2 and people as a number: a number where a
+    number is meant; quoted, it is text as ever."""
+    path = tmp_path / "file.yaml"
+    text = waypoint(duration="2e0", elbow="{angle: 1e1}")
+    path.write_text(text.replace("units: deg\n", "units: deg\nclearance: 5e-3\n"))
+    job = load_waypoints(path)
+    read = job.clearance, job.waypoints[1].duration, job.waypoints[1].groups["elbow"].angle
+    assert read == (5e-3, 2.0, 10.0 * np.pi / 180)
+    said = problem_of(tmp_path, waypoint(duration='"2e0"', elbow="{angle: -1e999}"))
+    assert "file.yaml:8: waypoints[1].duration: expected a finite number, got '2e0'" in said, said
+    assert "file.yaml:9: waypoints[1].elbow.angle: too large: '-1e999'" in said, said
+
+
+def test_the_documented_bounds_are_the_code_s():
+    from armctl.config.arm import MAX_OFFSET, MIN_LINK_RADIUS
+    from armctl.config.waypoints import MAX_WAYPOINTS
+    from armctl.config.yamltree import MAX_MAGNITUDE
+    from armctl.planning.planner import MAX_DURATION
+    from armctl.planning.timing import MIN_SPAN
+
+    doc = (ROOT / "docs" / "waypoint-files.md").read_text().split("## Bounds", 1)[1]
+    for shown in (f"| a file | {MAX_FILE_BYTES // 2 ** 20} MiB", f"| {MAX_DEPTH} levels", f"| {MAX_NODES:,} nodes",
+                  f"| waypoints in a file | {MAX_WAYPOINTS:,} |", f"| a motion | {MAX_DURATION / 3600:g} h",
+                  f"±{MAX_MAGNITUDE:.0e}".replace("+0", ""), f"±{MAX_OFFSET:g} m", f"at least {MIN_LINK_RADIUS * 1e3:g} mm",
+                  f"A segment or a hold lasts at least {MIN_SPAN * 1e3:g} ms"):
+        assert shown.replace(",", " ") in doc, shown
+
+
+NUMBER = re.compile(r"(?<![\w.])-?\d+\.?\d*(?![\w.])")
+
+
+@st.composite
+def rescaled(draw) -> tuple[Path, str]:
+    """A shipped file with one to three of its numbers (outside comments) scaled: mostly still valid."""
+    source = draw(st.sampled_from(SHIPPED))
+    lines = source.read_text().splitlines(keepends=True)
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(lines) - 1))
+        body, hash_, note = lines[i].partition("#")
+        found = list(NUMBER.finditer(body))
+        if found:
+            at = draw(st.sampled_from(found))
+            value = float(at.group()) * draw(st.sampled_from([0.0, 0.3, 0.9, 1.1, 2.0, -1.0]))
+            lines[i] = body[:at.start()] + f"{value:.4g}" + body[at.end():] + hash_ + note
+    return source, "".join(lines)
+
+
+@given(rescaled())
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def test_what_plan_accepts_runs(tmp_path, case):
+    """A rescaled arm file runs a demo, a rescaled waypoint file runs on its arm: when `armctl plan`
+    accepts it, `armctl run` in simulation completes it (exit 0) — never a refusal or fault after."""
+    from conftest import armctl_here
+
+    source, text = case
+    path = _placed(tmp_path, source, text)
+    args = (str(ROOT / "configs" / "waypoints" / "wave.yaml"), "--arm", str(path)) if source.parent.name == "arms" \
+        else (str(path),)
+    if source.parent.name == "arms" and "openmanipulator" in source.name:
+        args = (str(ROOT / "configs" / "waypoints" / "openmanipulator-x.yaml"), "--arm", str(path))
+    if armctl_here("plan", *args).returncode == 0:
+        result = armctl_here("run", *args)
+        assert result.returncode == 0, (text, result.stderr[-2000:])

@@ -3,6 +3,7 @@ samples per segment bounded whatever its duration (memory and time linear in the
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +43,8 @@ def test_a_target_exactly_at_a_joint_limit_is_not_refused_for_round_off(tmp_path
 
 @pytest.mark.parametrize("hold", ["1.0e+6", "86401"])
 def test_a_motion_longer_than_a_day_is_refused_before_anything_is_sampled(tmp_path, hold):
-    with pytest.raises(PlanningError, match=rf"the motion would last .* h; at most {MAX_DURATION / 3600:g} h"):
+    with pytest.raises(PlanningError, match=rf"\.yaml:\d+: waypoints\[0\] \"a\".*: the motion would last .* h; "
+                                            rf"at most {MAX_DURATION / 3600:g} h"):
         plan(job(tmp_path, FIRST.replace("    time: 0\n", f"    time: 0\n    hold: {hold}\n")), ARM)
 
 
@@ -51,7 +53,7 @@ def test_an_arm_too_slow_to_finish_in_a_day_is_refused(tmp_path):
     arm_file.write_text((Path(__file__).resolve().parents[2] / "configs" / "arms" / "armctl-4.yaml").read_text()
                         .replace("max_velocity: 180 ", "max_velocity: 1.0e-6 ", 1))
     slow_arm = Arm.from_config(load_arm(arm_file))
-    with pytest.raises(PlanningError, match="the motion would last"):
+    with pytest.raises(PlanningError, match=r"\.yaml:\d+: waypoints\[1\] \"b\": the motion would last"):
         plan(job(tmp_path, FIRST + "  - name: b\n    shoulder: {euler: [30, -30, 0], seq: ZYX}\n"), slow_arm)
 
 
@@ -93,3 +95,25 @@ def test_a_limit_error_is_said_once_at_the_waypoint_that_breaks_it(tmp_path):
         plan(job(tmp_path, body), ARM)
     lines = str(caught.value).splitlines()
     assert len(lines) == 1 and '"too far"' in lines[0] and "elbow_pitch" in lines[0], lines
+
+
+def test_a_segment_still_too_fast_after_the_last_round_of_stretching_is_named():
+    from armctl.cli.common import load_job
+    from armctl.planning.planner import PlanOptions
+
+    job, spec = load_job(str(Path(__file__).resolve().parents[2] / "configs" / "waypoints" / "wave.yaml"), None)
+    with pytest.raises(PlanningError, match=r"wave\.yaml:\d+: segment waypoints\[1\] \"up-left\" → waypoints\[2\] .*: "
+                                            r"its joint speeds stay above their limits after 1 round of stretching it"):
+        plan(job, Arm.from_config(spec), options=PlanOptions(stretch_rounds=1))  # wave's needs two
+
+
+@pytest.mark.parametrize("field, said", [
+    ("hold: 1.0e-310", 'its hold would last 1e-310 s; at least 1 ms'),
+    ("duration: 0.0005", 'the segment from waypoints[0] "a" would last 0.0005 s; at least 1 ms'),
+    ("time: 0.0002", 'the segment from waypoints[0] "a" would last 0.0002 s; at least 1 ms'),
+])
+def test_a_segment_or_hold_shorter_than_a_control_cycle_is_refused_at_its_line(tmp_path, field, said):
+    """Found by fuzzing: `duration: 1e-310` gave two equal keyframe times and an error without a line."""
+    with pytest.raises(PlanningError) as refused:
+        plan(job(tmp_path, FIRST + f"  - name: b\n    elbow: {{angle: 10}}\n    {field}\n"), ARM)
+    assert re.search(r"\.yaml:\d+: waypoints\[1\] \"b\": " + re.escape(said), str(refused.value)), str(refused.value)
