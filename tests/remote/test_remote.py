@@ -201,6 +201,20 @@ def test_run_on_one_arm_while_reading_the_other(hub, short):
     assert local.returncode == 0
 
 
+def test_read_remote_watch_refreshes_until_ctrl_c(hub):
+    watching = client("read", "--remote", "right", "--watch", "20", *connect(hub))
+    try:
+        tables = [watching.stdout.readline() for _ in range(12)]  # two tables of a header and 4 joints, a blank
+        watching.send_signal(signal.SIGINT)
+        out, err = watching.communicate(timeout=60)
+    finally:
+        watching.kill()
+    assert watching.returncode == 0 and "Traceback" not in err, err
+    for first in (0, 6):  # each table: its header and a line a joint, then a blank line
+        assert [line.split()[0] for line in tables[first:first + 5]] == ["joint", *ARM4.joint_names], tables
+    assert tables[5] == "\n"
+
+
 def test_two_arms_run_at_the_same_time_from_one_client(hub, short):
     """One process, one arm each: `right` runs its file from start to end while `left` moves (it was
     seen moving before, and is stopped only after): what it prints is what a local run prints."""
