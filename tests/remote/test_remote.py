@@ -447,6 +447,14 @@ def test_stop_mid_run_on_a_served_bus_applies_the_runs_torque_policy(patient_sdk
             hub = Endpoints((endpoint(port),))
             events = Events(hub, "bus")
             try:
+                if hold:  # once: the served bus's state has what a local `read --port` shows
+                    with RemoteArm("bus", hub) as arm:
+                        readings = wait_for(lambda: all(r["voltage"] for r in arm.state()["readings"].values()) and
+                                            arm.state()["readings"], "saw the servos' voltage polled")
+                    here = json.loads(armctl_here("read", "--remote", "bus", "--json", "--connect",
+                                                  endpoint(port)).stdout)
+                    assert all(r["temperature"] is not None and r["errors"] == [] for r in readings.values())
+                    assert here["joints"].keys() == set(ARM4.joint_names)
                 running = client("run", LONG, "--remote", "bus", *hold, "--connect", endpoint(port))
                 events.next("accepted")
                 events.next("progress")
