@@ -39,8 +39,8 @@ QUIET = 2.0  # [s] without an event of a run before the client looks whether the
 LOOKUP_TIMEOUT = 3.0  # [s] for the liveliness tokens of the served arms
 OPTIONS = ("speed", "hold", "end_pose", "tracking_error", "tracking_time")  # what a run may be told
 JOINT_STATES_KEPT = 1000  # joint states kept for a `joint_states()` reader that falls behind
-TEXT_NAME = "<text>"
-GONE = object()  # put on a run's event queue when the served arm's liveliness token goes  # the name of a waypoint file given as text, in the client's own errors
+TEXT_NAME = "<text>"  # the name of a waypoint file given as text, in the client's own errors
+GONE = object()  # put on a run's event queue when the served arm's liveliness token goes
 
 
 class RunResult(NamedTuple):
