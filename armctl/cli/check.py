@@ -7,7 +7,8 @@ from pathlib import Path
 
 from armctl.cli.common import says_when_compiling, EXIT_BAD_INPUT, EXIT_OK, find_waypoints, load_job, setup_logging
 from armctl.config.arm_file import load_arm
-from armctl.config.yamltree import Node, read_yaml
+from armctl.config.yaml_reader import read_yaml
+from armctl.config.yamltree import Node
 from armctl.errors import ArmctlError, ConfigError
 
 NAME = "check"

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from armctl.config.arm_file import find_arm, load_arm
 from armctl.config.waypoints import WaypointFile, load_waypoints
-from armctl.config.yamltree import UnreadableFile
+from armctl.config.yaml_reader import UnreadableFile
 from armctl.resources import data_dir
 from armctl.errors import ArmctlError, ConfigError, ConfigProblem, HardwareError, InputError, SetupError
 

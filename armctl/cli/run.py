@@ -215,7 +215,7 @@ def _readable(path) -> None:
     """UnreadableFile, as a local run says it, for a waypoint file that cannot be read here; one that
     can but is not valid goes to the served arm, which refuses it as `armctl plan` would."""
     from armctl.config.waypoints import load_waypoints
-    from armctl.config.yamltree import UnreadableFile
+    from armctl.config.yaml_reader import UnreadableFile
 
     try:
         load_waypoints(path)

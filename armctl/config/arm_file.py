@@ -18,8 +18,8 @@ from armctl.config.arm import (DEFAULT_LINK_RADIUS, DEFAULT_MAX_ACCELERATION, GR
                                check_travel, check_within)
 from armctl.config.obstacles import read_clearance, read_obstacles
 from armctl.config.yamltree import (INVALID, Converter, Mapping, Node, Problems, boolean, checked,
-                                    choice, integer, number, numbers, read_yaml, sequence, text,
-                                    UnreadableFile)
+                                    choice, integer, number, numbers, sequence, text)
+from armctl.config.yaml_reader import UnreadableFile, read_yaml
 from armctl.errors import ConfigProblem
 from armctl.resources import data_dir
 from armctl.dynamixel.baud import baud_rates

@@ -1,7 +1,7 @@
 """An arm file's text with some of its joints' `servo` values replaced: every other byte kept.
 
 `armctl calibrate` writes new offsets and directions this way. The edit is driven by the YAML
-nodes' character spans (`armctl.config.yamltree.parse_yaml`): a value present is replaced in
+nodes' character spans (`armctl.config.yaml_reader.parse_yaml`): a value present is replaced in
 place, a key missing is added to its `servo` mapping — `, key: value` before the closing brace
 of a flow mapping (`{id: 1, model: XM430-W350}`), a line of its own, at the keys' indentation,
 after the last key of a block mapping. Comments, spacing, quoting and line endings of
@@ -14,7 +14,8 @@ from collections.abc import Mapping as MappingType
 
 import yaml
 
-from armctl.config.yamltree import Mapping, Problems, parse_yaml, text
+from armctl.config.yaml_reader import parse_yaml
+from armctl.config.yamltree import Mapping, Problems, text
 from armctl.errors import ConfigError, ConfigProblem
 
 

@@ -19,8 +19,9 @@ from armctl.config.arm import GROUPS, UNITS, AngleUnit, above_zero, at_least_zer
 from armctl.config.obstacles import Obstacle, read_clearance, read_obstacles
 from armctl.config.orientations import describe_forms, forms_present, hint_units, read_form
 from armctl.config.yamltree import (
-    INVALID, Mapping, Node, Problems, checked, choice, number, numbers, parse_yaml_data, read_yaml, sequence, text,
+    INVALID, Mapping, Node, Problems, checked, choice, number, numbers, sequence, text,
 )
+from armctl.config.yaml_reader import parse_yaml_data, read_yaml
 from armctl.errors import ConfigProblem
 from armctl.trajectory.paths import INTERPOLATIONS
 from armctl.trajectory.timing import EASINGS

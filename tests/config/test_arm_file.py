@@ -16,7 +16,8 @@ from hypothesis import strategies as st
 from armctl.config.arm import ArmSpec, BusSpec, JointSpec, ServoSpec
 from armctl.config import find_arm, load_arm
 from armctl.config.arm_file import preset_names, presets_dir
-from armctl.config.yamltree import Mapping, Problems, parse_yaml, text
+from armctl.config.yaml_reader import parse_yaml
+from armctl.config.yamltree import Mapping, Problems, text
 from armctl.dynamixel import baud
 from armctl.errors import ConfigError
 

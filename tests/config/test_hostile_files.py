@@ -14,7 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from armctl.config import load_arm, load_waypoints
-from armctl.config.yamltree import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
+from armctl.config.yaml_reader import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
 from armctl.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
