@@ -48,7 +48,7 @@ def zenoh_module():
     the joint states, mcap-ros2-support) is missing."""
     from armctl.views.extras import require
 
-    require("armctl serve and --remote", "zenoh", "mcap_ros2", extra="remote")
+    require("armctl serve (with its --remote clients)", "zenoh", "mcap_ros2", extra="remote")
     import zenoh
 
     return zenoh

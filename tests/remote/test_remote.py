@@ -261,8 +261,8 @@ def test_without_the_remote_extra_serve_and_the_clients_say_how_to_install_it(mo
     monkeypatch.setitem(sys.modules, "zenoh", None)  # import zenoh fails, as where it is not installed
     done = armctl_here(*command)
     assert done.returncode == 2
-    assert done.stderr.strip() == ("armctl: armctl serve and --remote needs eclipse-zenoh, not installed: "
-                                   "pip install 'armctl[remote]'; nothing was moved")
+    assert done.stderr.strip() == ("armctl: armctl serve (with its --remote clients) needs eclipse-zenoh, not "
+                                   "installed: pip install 'armctl[remote]'; nothing was moved")
 
 
 def test_a_server_gone_mid_run_is_a_fault_for_its_client():
