@@ -2,9 +2,9 @@
 
 Owns the bounded YAML reader (`yaml_reader`), the YAML tree with lines (`yamltree`), the arm
 description types and their rules (`arm`), the arm-file reader and the presets (`arm_file`)
-and the waypoint-file reader (`waypoints`). Values are SI inside (radians, metres, seconds) whatever `units` a file used.
-Imports `armctl.errors`, `armctl.resources`, `armctl.rotation` (orientation forms),
-`armctl.trajectory` (the names of interpolations and easings) and `armctl.dynamixel` (servo
+and the waypoint-file reader (`waypoints`). Values are SI inside (radians, metres, seconds)
+whatever `units` a file used. Imports `armctl.errors`, `armctl.resources`, `armctl.rotation`
+(orientation forms), `armctl.trajectory` (the names of interpolations and easings) and `armctl.dynamixel` (servo
 models, ticks, baud rates); never `armctl.hardware`, the kinematics or the planner.
 """
 

@@ -162,8 +162,8 @@ def parse_yaml_data(data: bytes, file: str) -> Node:
     """The root node of a YAML file's bytes `data`, named `file` in the errors (the checks of
     `read_yaml` after the read: size, UTF-8, syntax); for a file's text that came from elsewhere."""
     if len(data) > MAX_FILE_BYTES:
-        raise UnreadableFile(ConfigProblem(file, None, "", f"cannot read the file: larger than "
-                                                           f"{MAX_FILE_BYTES // 2 ** 20} MiB (a config file is at most that)"))
+        too_large = f"larger than {MAX_FILE_BYTES // 2 ** 20} MiB (a config file is at most that)"
+        raise UnreadableFile(ConfigProblem(file, None, "", f"cannot read the file: {too_large}"))
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
