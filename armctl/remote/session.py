@@ -15,6 +15,7 @@ exits or is killed closes its connection and is dropped at once.
 from __future__ import annotations
 
 import json
+import re
 import socket
 from pathlib import Path
 from typing import NamedTuple
@@ -132,12 +133,19 @@ def zenoh_config(mode: str, endpoints: Endpoints, *, lease_ms: int | None = None
     for field, chosen in ((CONNECT, endpoints.connect), (LISTEN, endpoints.listen)):
         if chosen or config.get_json(field) == defaults.get_json(field):  # Zenoh's defaults: never kept
             config.insert_json5(field, json.dumps(list(chosen)))
-    if endpoints.config is None or "multicast" not in Path(endpoints.config).read_text(errors="replace"):
+    if endpoints.config is None or not _speaks_of_multicast(Path(endpoints.config).read_text(errors="replace")):
         config.insert_json5("scouting/multicast/enabled", "false")
     if lease_ms is not None:
         config.insert_json5("transport/link/tx/lease", str(lease_ms))
         config.insert_json5("transport/link/tx/keep_alive", str(KEEP_ALIVES))
     return config
+
+
+def _speaks_of_multicast(text: str) -> bool:
+    """Whether a JSON5 configuration's text names `multicast` outside its comments (a comment that
+    mentions it must not turn on Zenoh's default, multicast scouting)."""
+    uncommented = re.sub(r"/\*.*?\*/|//[^\n]*", "", text, flags=re.DOTALL)
+    return re.search(r"\bmulticast\b", uncommented) is not None
 
 
 def open_session(mode: str, endpoints: Endpoints, *, lease_ms: int | None = None):

@@ -139,6 +139,9 @@ def test_nothing_listens_beyond_localhost_and_multicast_scouting_is_off_unless_a
     config = zenoh_config("router", Endpoints(config=str(own)))
     assert json.loads(config.get_json("listen/endpoints")) == ["tcp/0.0.0.0:7450"]
     assert json.loads(config.get_json("scouting/multicast/enabled")) is True
+    own.write_text('// no multicast here\n{ /* multicast: later */ listen: { endpoints: ["tcp/127.0.0.1:7450"] } }')
+    config = zenoh_config("router", Endpoints(config=str(own)))  # only comments speak of it: still off
+    assert json.loads(config.get_json("scouting/multicast/enabled")) is False
 
 
 # -- two served simulations ---------------------------------------------------------------------
