@@ -136,6 +136,21 @@ def test_setup_gives_the_lone_servo_its_id_and_baud_and_scan_finds_it_there(lone
     assert scan.stdout.splitlines()[1:] == [" 1000000    4  XM430-W350          45"]
 
 
+def test_setup_is_not_fooled_by_the_late_status_of_its_id_write():
+    """Each status packet 10 ms late (the emulator's --latency): the status of the ID write, which
+    setup does not take as an answer, came after the line had been quiet for 3 ms, and the ping
+    after took it for its own reply (the SDK matches replies by id alone), reading its CRC as the
+    model number ("answers as 3385"). The write now waits for its status before the quiet."""
+    emulator, device = emulated("--ideal", "--lone-servo", "elbow_pitch", "--latency", "10")
+    try:
+        result = armctl("setup", "--arm", "armctl-4", "--port", device, "--joint", "elbow_pitch", "--baud", "57600")
+    finally:
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(timeout=30)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("elbow_pitch (XM430-W350): id 1 -> 4, baud 57600 -> 1000000; answers a ping at id 4")
+
+
 def test_setup_walks_through_the_joints_asking_to_connect_each(lone_servo):
     """One servo stands in for each joint's in turn (armctl-4's are all XM430-W350s): renamed four times."""
     result = armctl("setup", "--arm", "armctl-4", "--port", lone_servo, "--baud", "57600", "1000000",

@@ -141,22 +141,24 @@ def test_a_read_just_after_a_goal_sees_the_motion_begun(sdk):
 
 
 def test_goals_streamed_every_cycle_move_without_stopping(sdk):
-    """Each new goal is planned from the setpoint's speed: the speed never drops to 0 on the way."""
+    """Each new goal is planned from the setpoint's speed: the speed never drops on the way."""
     with VirtualBus(mixed_arm()) as bus:
         port, ph = sdk(bus)
-        # 20 x 0.229 rpm = 313 ticks/s, full speed after t1 = 64 ms (the ratio of the two sets t1):
-        # slow enough that 40 cycles on a loaded machine (3.6 s at 30 ms each) stay inside the limits
+        # 20 x 0.229 rpm = 313 ticks/s, full speed after t1 = 64 ms (the ratio of the two sets t1)
         ok(write(port, ph, 1, VELOCITY, 20))
         ok(write(port, ph, 1, ACCELERATION, 20))
         ok(write(port, ph, 1, TORQUE, 1, 1))
         speeds, replanned = [], []
-        for _ in range(40):
+        for _ in range(2000):  # a bound on cycles, not a timing assertion: until 5 samples at full speed
             # each goal leads the setpoint by 300 ticks: beyond its braking distance (10) and 0.9 s of motion
             ok(write(port, ph, 1, GOAL, sample(port, ph, 1).position_trajectory + 300))
             replanned.append(bus.servo(1).profile.pieces[0].velocity)
             speeds.append(sample(port, ph, 1).velocity_trajectory)
-        assert min(speeds) > 0 and min(speeds[len(speeds) // 2:]) == 20  # full speed after t1 = 64 ms
-        assert min(replanned[len(replanned) // 2:]) == pytest.approx(20 * PV_UNIT)  # not from rest
+            if speeds.count(20) == 5:
+                break
+        assert speeds.count(20) == 5, speeds  # full speed reached
+        assert all(later >= earlier for earlier, later in zip(speeds, speeds[1:])), speeds  # never slower
+        assert min(replanned[speeds.index(20) + 1:]) == pytest.approx(20 * PV_UNIT)  # from full speed, not rest
 
 
 def test_current_is_small_on_a_free_move_and_stall_against_an_obstacle(sdk):

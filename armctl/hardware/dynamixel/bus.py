@@ -43,6 +43,9 @@ HARDWARE_ERROR_STATUS = COMMON_REGISTERS["Hardware_Error_Status"]
 LATENCY_SYSFS = Path("/sys/bus/usb-serial/devices")
 QUIET = 0.003  # [s] of silence that ends `drain`
 DRAIN_MAX = 0.05  # [s] longest `drain`
+# [s] how long `write_unanswered` waits for the status packet it does not take as an answer: the
+# SDK's packet timeout is 34 ms at its default latency timer; room for a slow adapter or machine
+UNANSWERED_REPLY = 0.1
 PORT_FAILURES = (serial.SerialException, OSError, termios.error)  # the port itself failed (termios.error is no OSError)
 
 
@@ -172,13 +175,17 @@ class DynamixelBus:
         return HardwareError(f"{what}: the serial port failed: {error}; was the adapter unplugged or the bus "
                              "stopped?")
 
-    def drain(self) -> None:
-        """Discard bytes until the line has been quiet for `QUIET` s (at most `DRAIN_MAX` s).
+    def drain(self, reply_within: float = 0.0) -> None:
+        """Discard bytes until the line has been quiet for `QUIET` s (at most `DRAIN_MAX` s), the
+        quiet counted once a reply has begun when one is due within `reply_within` [s].
 
         After a timeout the late reply may still arrive; if it stayed in the buffer the next
         request would take it for its own answer (the SDK matches replies by id only).
         """
         ser = self.port.ser
+        start = time.monotonic()
+        while not ser.in_waiting and time.monotonic() - start < reply_within:  # the reply not begun yet
+            select.select([ser.fileno()], [], [], QUIET / 4)
         start = quiet = time.monotonic()
         while (now := time.monotonic()) - quiet < QUIET and now - start < DRAIN_MAX:
             if ser.in_waiting:
@@ -236,7 +243,7 @@ class DynamixelBus:
         self.transact(what, servo_id, lambda: (None, self.handler.writeTxOnly(self.port, servo_id, register.address,
                                                                                register.size, data), 0))
         try:
-            self.drain()
+            self.drain(reply_within=UNANSWERED_REPLY)  # its status, if any, must not answer the next request
         except PORT_FAILURES as e:
             raise self._port_failed(what, e) from e
 
