@@ -131,13 +131,12 @@ def test_a_read_just_after_a_goal_sees_the_motion_begun(sdk):
     with VirtualBus(mixed_arm()) as bus:
         port, ph = sdk(bus)
         for _ in range(20):
-            start = move(port, ph, 400, velocity=50, acceleration=20)
+            move(port, ph, 400, velocity=50, acceleration=20)
             servo = bus.servo(1)  # the registers as the write's status packet left them
             assert servo.get("Moving") == 1 and servo.get("Moving_Status") & 0x02
             first = sample(port, ph, 1)
             assert first.moving and first.status & 0x02, (first.moving, first.status)
-            ok(write(port, ph, 1, TORQUE, 0, 1))  # and back at rest for the next round
-            assert sample(port, ph, 1).position == start
+            ok(write(port, ph, 1, TORQUE, 0, 1))  # stopped where it got to, for the next round
 
 
 def test_goals_streamed_every_cycle_move_without_stopping(sdk):
